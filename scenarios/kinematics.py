@@ -1,0 +1,158 @@
+"""The car model every scene is written in: shape, limits and the paper's eq. 1.
+
+It lives in ``scenarios`` (the lowest layer) because a scene's NPC control script only has
+a meaning together with the dynamics that execute it: the generators here roll scripts out
+to keep NPCs inside the map, and ``polamp_env`` drives the robot and the NPCs with the very
+same function.
+
+State vector, everywhere in the project: ``(x, y, theta, v, gamma)`` with ``(x, y)`` the
+middle of the rear axle (paper, eq. 1), ``theta`` the heading, ``v`` the speed and
+``gamma`` the steering angle. Controls: ``(a, omega)``, acceleration and steering rate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+STATE_SIZE = 5
+X, Y, THETA, V, GAMMA = range(STATE_SIZE)
+
+
+@dataclass(frozen=True)
+class CarShape:
+    """A rectangular car; the rear axle sits ``rear_overhang`` in front of the rear bumper."""
+
+    length: float = 3.8
+    width: float = 2.0
+    wheelbase: float = 2.5
+    rear_overhang: float = 0.65
+
+    def __post_init__(self) -> None:
+        for name in ("length", "width", "wheelbase"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"CarShape.{name} must be positive, got {getattr(self, name)!r}")
+        if not 0 <= self.rear_overhang < self.length:
+            raise ValueError(f"CarShape.rear_overhang must lie in [0, length), got {self.rear_overhang!r}")
+
+    @property
+    def center_offset(self) -> float:
+        """Distance from the rear axle forward to the body centre."""
+        return self.length / 2.0 - self.rear_overhang
+
+
+@dataclass(frozen=True)
+class VehicleLimits:
+    """Bounds of the paper: a in [-5, 5] m/s^2, omega in [-pi/12, pi/12] rad/s,
+    v in [v_min, 4] m/s, gamma in [-pi/6, pi/6]; a step lasts dt = 0.1 s."""
+
+    a_max: float = 5.0
+    omega_max: float = math.pi / 12
+    v_min: float = 0.0
+    v_max: float = 4.0
+    gamma_max: float = math.pi / 6
+    dt: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("a_max", "omega_max", "v_max", "gamma_max", "dt"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"VehicleLimits.{name} must be positive, got {getattr(self, name)!r}")
+        if not self.v_min <= 0:
+            raise ValueError(f"VehicleLimits.v_min must be <= 0, got {self.v_min!r}")
+        if not self.gamma_max < math.pi / 2:
+            raise ValueError("VehicleLimits.gamma_max must be below pi/2")
+
+
+def step(
+    state: np.ndarray, a: np.ndarray | float, omega: np.ndarray | float,
+    limits: VehicleLimits = VehicleLimits(), shape: CarShape = CarShape(),
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Advance states ``(..., 5)`` by one step of ``limits.dt``.
+
+    The controls are clipped to their bounds, then ``v`` and ``gamma`` are updated and
+    clipped, and the pose follows the exact arc of eq. 1 for the new, constant ``(v, gamma)``
+    (a zero-order hold), so a constant-steering run lies exactly on the circle of radius
+    ``L / tan(gamma)``. Returns the new states and two boolean arrays telling where the
+    requested ``v`` or ``gamma`` had to be clipped (the paper's r_vmax / r_gammamax events).
+    """
+    state = np.asarray(state, dtype=np.float64)
+    a = np.clip(a, -limits.a_max, limits.a_max)
+    omega = np.clip(omega, -limits.omega_max, limits.omega_max)
+    dt = limits.dt
+    v_wanted = state[..., V] + a * dt
+    gamma_wanted = state[..., GAMMA] + omega * dt
+    v = np.clip(v_wanted, limits.v_min, limits.v_max)
+    gamma = np.clip(gamma_wanted, -limits.gamma_max, limits.gamma_max)
+    theta = state[..., THETA]
+    dtheta = v * dt * np.tan(gamma) / shape.wheelbase
+    # chord of the arc: length v dt sinc(dtheta / 2), direction theta + dtheta / 2
+    chord = v * dt * np.sinc(dtheta / (2.0 * np.pi))
+    mid = theta + dtheta / 2.0
+    out = np.empty(np.broadcast(state[..., X], v).shape + (STATE_SIZE,))
+    out[..., X] = state[..., X] + chord * np.cos(mid)
+    out[..., Y] = state[..., Y] + chord * np.sin(mid)
+    out[..., THETA] = wrap_angle(theta + dtheta)
+    out[..., V] = v
+    out[..., GAMMA] = gamma
+    return out, v != v_wanted, gamma != gamma_wanted
+
+
+def rollout(
+    state: np.ndarray, controls: np.ndarray, n_steps: int, control_period: int = 10,
+    limits: VehicleLimits = VehicleLimits(), shape: CarShape = CarShape(),
+) -> np.ndarray:
+    """States ``(n_steps + 1, 5)`` of a car driven by a control script.
+
+    Row ``k`` of ``controls`` (``(m, 2)``: a, omega) is held for ``control_period`` steps,
+    from step ``k * control_period`` on; after the script ends the car coasts with zero
+    controls. This is how NPC cars move: their pose is a pure function of time.
+    """
+    controls = np.asarray(controls, dtype=np.float64).reshape(-1, 2)
+    if control_period < 1:
+        raise ValueError(f"control_period must be >= 1, got {control_period}")
+    states = np.empty((n_steps + 1, STATE_SIZE))
+    states[0] = state
+    for k in range(n_steps):
+        row = k // control_period
+        a, omega = controls[row] if row < len(controls) else (0.0, 0.0)
+        states[k + 1] = step(states[k], a, omega, limits, shape)[0]
+    return states
+
+
+def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
+    """Angle(s) wrapped into [-pi, pi)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def center_pose(state: np.ndarray, shape: CarShape = CarShape()) -> np.ndarray:
+    """Body-centre poses ``(..., 3)`` (x, y, theta) of rear-axle states ``(..., >=3)``."""
+    state = np.asarray(state, dtype=np.float64)
+    theta = state[..., THETA]
+    return np.stack([state[..., X] + shape.center_offset * np.cos(theta),
+                     state[..., Y] + shape.center_offset * np.sin(theta), theta], axis=-1)
+
+
+def rear_axle_pose(center: np.ndarray, shape: CarShape = CarShape()) -> np.ndarray:
+    """Rear-axle poses ``(..., 3)`` of body-centre poses ``(..., >=3)`` (the inverse of center_pose)."""
+    center = np.asarray(center, dtype=np.float64)
+    theta = center[..., 2]
+    return np.stack([center[..., 0] - shape.center_offset * np.cos(theta),
+                     center[..., 1] - shape.center_offset * np.sin(theta), theta], axis=-1)
+
+
+def footprint(state: np.ndarray, shape: CarShape = CarShape()) -> np.ndarray:
+    """Corners ``(..., 4, 2)`` of the car body, counter-clockwise from rear right."""
+    c = center_pose(state, shape)
+    return box_corners(c[..., 0], c[..., 1], c[..., 2], shape.length, shape.width)
+
+
+def box_corners(x, y, theta, length, width) -> np.ndarray:
+    """Corners ``(..., 4, 2)`` of rectangles centred at (x, y), ``length`` along their heading."""
+    x, y, theta, length, width = np.broadcast_arrays(*map(np.asarray, (x, y, theta, length, width)))
+    local = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+    lx = local[:, 0] * length[..., None]
+    ly = local[:, 1] * width[..., None]
+    c, s = np.cos(theta)[..., None], np.sin(theta)[..., None]
+    return np.stack([x[..., None] + c * lx - s * ly, y[..., None] + s * lx + c * ly], axis=-1)

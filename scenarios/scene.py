@@ -1,0 +1,105 @@
+"""What a scene is: a rectangular map, static boxes, and tasks (start, goal, moving cars).
+
+These frozen dataclasses are the contract between the data (``scenarios``) and the
+simulator (``polamp_env``); files are read and written by ``scenarios.io``.
+All states are rear-axle states ``(x, y, theta, v, gamma)`` (see ``scenarios.kinematics``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _vector(value, size: int, what: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (size,):
+        raise ValueError(f"{what} must have {size} numbers, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} must be finite, got {arr.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class Box:
+    """A static rectangle: centre (x, y), heading theta, ``length`` along its own x axis."""
+
+    x: float
+    y: float
+    theta: float
+    length: float
+    width: float
+
+    def __post_init__(self) -> None:
+        values = (self.x, self.y, self.theta, self.length, self.width)
+        if not all(np.isfinite(values)):
+            raise ValueError(f"Box values must be finite, got {values}")
+        if not (self.length > 0 and self.width > 0):
+            raise ValueError(f"Box length and width must be positive, got {self.length}, {self.width}")
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.x, self.y, self.theta, self.length, self.width])
+
+
+@dataclass(frozen=True, eq=False)
+class NPCScript:
+    """A moving car: its initial state and its control script.
+
+    Row k of ``controls`` (a, omega) is applied from step ``k * control_period`` on (the
+    period is the scene's); after the last row the car coasts with zero controls.
+    """
+
+    state: np.ndarray
+    controls: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "state", _vector(self.state, 5, "NPC state"))
+        controls = np.asarray(self.controls, dtype=np.float64)
+        if controls.ndim != 2 or controls.shape[1] != 2:
+            raise ValueError(f"NPC controls must be an (m, 2) array of (a, omega), got shape {controls.shape}")
+        if not np.all(np.isfinite(controls)):
+            raise ValueError("NPC controls must be finite")
+        controls.setflags(write=False)
+        object.__setattr__(self, "controls", controls)
+
+
+@dataclass(frozen=True, eq=False)
+class Task:
+    """One query: drive from ``start`` to ``goal`` while the ``npcs`` move."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    npcs: tuple[NPCScript, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", _vector(self.start, 5, "task start"))
+        object.__setattr__(self, "goal", _vector(self.goal, 5, "task goal"))
+        object.__setattr__(self, "npcs", tuple(self.npcs))
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A map of ``size = (width, height)`` metres, the box [0, width] x [0, height]."""
+
+    name: str
+    size: tuple[float, float]
+    boxes: tuple[Box, ...] = ()
+    tasks: tuple[Task, ...] = ()
+    control_period: int = 10
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        size = tuple(float(s) for s in self.size)
+        if len(size) != 2 or not all(np.isfinite(size)) or min(size) <= 0:
+            raise ValueError(f"Scene {self.name!r}: size must be two positive numbers, got {self.size!r}")
+        if self.control_period < 1:
+            raise ValueError(f"Scene {self.name!r}: control_period must be >= 1, got {self.control_period}")
+        object.__setattr__(self, "size", size)
+        object.__setattr__(self, "boxes", tuple(self.boxes))
+        object.__setattr__(self, "tasks", tuple(self.tasks))
+
+    def box_array(self) -> np.ndarray:
+        """Boxes as an ``(n, 5)`` array of (x, y, theta, length, width)."""
+        return np.array([b.as_array() for b in self.boxes]).reshape(-1, 5)
