@@ -69,13 +69,13 @@ def step(
     state: np.ndarray, a: np.ndarray | float, omega: np.ndarray | float,
     limits: VehicleLimits = VehicleLimits(), shape: CarShape = CarShape(),
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Advance states ``(..., 5)`` by one step of ``limits.dt``.
+    """Advance states ``(..., 5)`` by one step of ``limits.dt``; broadcasts over leading axes.
 
     The controls are clipped to their bounds, then ``v`` and ``gamma`` are updated and
     clipped, and the pose follows the exact arc of eq. 1 for the new, constant ``(v, gamma)``
     (a zero-order hold), so a constant-steering run lies exactly on the circle of radius
-    ``L / tan(gamma)``. Returns the new states and two boolean arrays telling where the
-    requested ``v`` or ``gamma`` had to be clipped (the paper's r_vmax / r_gammamax events).
+    ``L / tan(gamma)``. Returns the new states and the requested, unclipped ``v`` and
+    ``gamma`` (the reward penalises requests beyond the limits: r_vmax, r_gammamax).
     """
     state = np.asarray(state, dtype=np.float64)
     a = np.clip(a, -limits.a_max, limits.a_max)
@@ -85,38 +85,54 @@ def step(
     gamma_wanted = state[..., GAMMA] + omega * dt
     v = np.clip(v_wanted, limits.v_min, limits.v_max)
     gamma = np.clip(gamma_wanted, -limits.gamma_max, limits.gamma_max)
-    theta = state[..., THETA]
-    dtheta = v * dt * np.tan(gamma) / shape.wheelbase
-    # chord of the arc: length v dt sinc(dtheta / 2), direction theta + dtheta / 2
-    chord = v * dt * np.sinc(dtheta / (2.0 * np.pi))
-    mid = theta + dtheta / 2.0
     out = np.empty(np.broadcast(state[..., X], v).shape + (STATE_SIZE,))
-    out[..., X] = state[..., X] + chord * np.cos(mid)
-    out[..., Y] = state[..., Y] + chord * np.sin(mid)
-    out[..., THETA] = wrap_angle(theta + dtheta)
+    out[..., X], out[..., Y], out[..., THETA] = arc(state[..., X], state[..., Y], state[..., THETA],
+                                                    v, gamma, dt, shape.wheelbase)
     out[..., V] = v
     out[..., GAMMA] = gamma
-    return out, v != v_wanted, gamma != gamma_wanted
+    return out, v_wanted, gamma_wanted
+
+
+def arc(x, y, theta, v, gamma, duration, wheelbase: float):
+    """Pose (x, y, theta) after driving ``duration`` seconds at constant ``v`` and ``gamma``.
+
+    Eq. 1 integrated exactly: the rear axle moves along a circle of radius
+    ``L / tan(gamma)`` (a straight line for gamma = 0); the chord has length
+    ``v t sinc(dtheta / 2)`` and points along ``theta + dtheta / 2``.
+    """
+    dtheta = v * duration * np.tan(gamma) / wheelbase
+    chord = v * duration * np.sinc(dtheta / (2.0 * np.pi))
+    mid = theta + dtheta / 2.0
+    return x + chord * np.cos(mid), y + chord * np.sin(mid), wrap_angle(theta + dtheta)
 
 
 def rollout(
     state: np.ndarray, controls: np.ndarray, n_steps: int, control_period: int = 10,
     limits: VehicleLimits = VehicleLimits(), shape: CarShape = CarShape(),
 ) -> np.ndarray:
-    """States ``(n_steps + 1, 5)`` of a car driven by a control script.
+    """States ``(n_steps + 1, ..., 5)`` of cars driven by control scripts.
 
-    Row ``k`` of ``controls`` (``(m, 2)``: a, omega) is held for ``control_period`` steps,
-    from step ``k * control_period`` on; after the script ends the car coasts with zero
-    controls. This is how NPC cars move: their pose is a pure function of time.
+    ``state`` is ``(..., 5)`` and ``controls`` ``(..., m, 2)`` (a, omega): row k is held for
+    ``control_period`` steps, from step ``k * control_period`` on; after the script ends
+    the car coasts with zero controls. This is how NPC cars move: their pose is a pure
+    function of time.
     """
-    controls = np.asarray(controls, dtype=np.float64).reshape(-1, 2)
+    state = np.asarray(state, dtype=np.float64)
+    controls = np.asarray(controls, dtype=np.float64)
+    if controls.shape[-1:] != (2,) or controls.shape[:-2] != state.shape[:-1]:
+        raise ValueError(f"controls of shape {controls.shape} do not fit states of shape {state.shape}")
     if control_period < 1:
         raise ValueError(f"control_period must be >= 1, got {control_period}")
-    states = np.empty((n_steps + 1, STATE_SIZE))
+    states = np.empty((n_steps + 1,) + state.shape)
     states[0] = state
+    n_rows = controls.shape[-2]
+    zero = np.zeros(state.shape[:-1])
     for k in range(n_steps):
         row = k // control_period
-        a, omega = controls[row] if row < len(controls) else (0.0, 0.0)
+        if row < n_rows:
+            a, omega = controls[..., row, 0], controls[..., row, 1]
+        else:
+            a = omega = zero
         states[k + 1] = step(states[k], a, omega, limits, shape)[0]
     return states
 

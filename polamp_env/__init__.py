@@ -1,0 +1,14 @@
+"""polamp_env: the POLAMP parking-lot simulator as a gymnasium / highway-env scenario.
+
+``import polamp_env`` registers ``polamp-parking-v0``; ``gymnasium.make("polamp_env:polamp-parking-v0")``
+works without the import.
+"""
+
+from gymnasium.envs.registration import register, registry
+
+ENV_ID = "polamp-parking-v0"
+
+if ENV_ID not in registry:  # a second import (or a reload) must not register it twice
+    register(id=ENV_ID, entry_point="polamp_env.envs.parking:PolampParkingEnv")
+
+__all__ = ["ENV_ID"]

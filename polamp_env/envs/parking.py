@@ -1,0 +1,332 @@
+"""``polamp-parking-v0``: the paper's learning problem as a highway-env scenario.
+
+A car-like robot (paper eq. 1) must reach a goal state among static boxes and NPC cars
+that follow control scripts. It subclasses highway-env's ``AbstractEnv`` for its
+configuration and lifecycle conventions (``default_config()`` merged with the user's,
+``reset(options={"config": ...})``, ``info["is_success"]``) and replaces what is slow or
+does not fit (road, observation types, ``_simulate``, the viewer) with our car, our pymunk
+world and an offscreen pygame renderer.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import gymnasium as gym
+import numpy as np
+from highway_env.envs.common.abstract import AbstractEnv
+
+import scenarios
+from polamp_env.traffic import Traffic
+from polamp_env.world import World
+from scenarios import kinematics
+from scenarios.generators import sample_empty_task
+from scenarios.kinematics import CarShape, VehicleLimits
+from scenarios.scene import Box, NPCScript, Scene, Task
+
+REWARD_TERMS = ("r_goal", "r_col", "r_field", "r_t", "r_backward", "r_vmax", "r_gammamax")
+FEATURES = ("dx", "dy", "dtheta", "dv", "dgamma", "theta", "v", "gamma", "a", "omega")
+POSITION_SCALE = 20.0  # m: goal offsets are divided by this to be O(1)
+
+
+class ConfigError(ValueError):
+    """A configuration value the environment cannot use."""
+
+
+def _merge(base: dict, update: dict, path: str = "") -> dict:
+    """``base`` updated by ``update`` recursively; unknown keys are an error, not ignored."""
+    for key, value in update.items():
+        if key not in base:
+            known = ", ".join(sorted(base))
+            raise ConfigError(f"unknown config key {path + key!r}; known keys: {known}")
+        if isinstance(base[key], dict) and isinstance(value, dict):
+            _merge(base[key], value, path + key + ".")
+        else:
+            base[key] = value
+    return base
+
+
+class PolampParkingEnv(AbstractEnv):
+    """Drive from a start state to a goal state without touching anything.
+
+    Observation (float32, 49 values): 39 lidar ranges / range, then the paper's features
+    (dx, dy, dtheta, dv, dgamma, theta, v, gamma, a, omega), scaled to O(1). The goal offset
+    (dx, dy) is in the car's own frame, dtheta is the wrapped heading error and theta the
+    heading relative to the episode's start heading, so the observation does not change
+    when the whole scene is moved rigidly. Action: (a, omega) normalised to [-1, 1]^2.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+
+    @classmethod
+    def default_config(cls) -> dict:
+        return {
+            # the scene: a shipped scene name, a Scene, or None for the built-in task sampler
+            "scene": None,
+            "task_index": None,        # a task of the scene; None draws one at every reset
+            "map_size": [40.0, 40.0],  # m, used when scene is None
+            "obstacles": [],           # extra static boxes: [x, y, theta, length, width]
+            "start": None,             # explicit task: rear-axle states (x, y, theta, v, gamma)
+            "goal": None,
+            "npcs": [],                # extra NPCs: {"state": [5 numbers], "controls": [[a, omega], ...]}
+            "control_period": 10,      # NPC script rows last this many steps
+            "border": True,            # the map's edge is a wall
+            # the car (the authors' values) and its limits (paper)
+            "vehicle": {"length": 3.8, "width": 2.0, "wheelbase": 2.5, "rear_overhang": 0.65},
+            "limits": {"a_max": 5.0, "omega_max": math.pi / 12, "v_max": 4.0,
+                       "gamma_max": math.pi / 6, "dt": 0.1},
+            "reverse": False,          # allow v < 0 (then r_backward matters)
+            "reverse_speed": 2.0,      # m/s, the largest speed backwards when reverse is on
+            "lidar": {"beams": 39, "range": 20.0},
+            "reward_weights": [20.0, 8.0, 1.0, 0.1, 0.3, 0.5, 0.5],
+            "goal_tolerance": {"distance": 0.3, "heading": math.pi / 18, "speed": None},
+            "max_steps": 300,          # truncation
+            # rendering, named as in highway-env
+            "screen_width": 640,
+            "screen_height": 640,
+            "scaling": None,           # px per m; None fits the map to the screen
+            "show_lidar": True,
+            "show_trajectories": True,
+        }
+
+    def __init__(self, config: dict | None = None, render_mode: str | None = None) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        super().__init__(config, render_mode)
+
+    # ----------------------------------------------------------------- configuration
+    def configure(self, config: dict | None) -> None:
+        """Merge ``config`` into the current configuration, checking every value."""
+        if not config:
+            return
+        merged = _merge(copy.deepcopy(self.config), copy.deepcopy(dict(config)))
+        self._check_config(merged)
+        self.config = merged
+
+    @staticmethod
+    def _check_config(c: dict) -> None:
+        for key in ("length", "width", "wheelbase"):
+            if not c["vehicle"][key] > 0:
+                raise ConfigError(f"vehicle.{key} must be positive, got {c['vehicle'][key]!r}")
+        for key, value in c["limits"].items():
+            if not value > 0:
+                raise ConfigError(f"limits.{key} must be positive, got {value!r}")
+        if not c["lidar"]["range"] > 0 or int(c["lidar"]["beams"]) < 1:
+            raise ConfigError(f"lidar needs range > 0 and beams >= 1, got {c['lidar']}")
+        if len(c["reward_weights"]) != len(REWARD_TERMS):
+            raise ConfigError(f"reward_weights needs {len(REWARD_TERMS)} numbers {REWARD_TERMS}")
+        if c["scene"] is None:
+            size = np.asarray(c["map_size"], dtype=float)
+            if size.shape != (2,) or not np.all(size > 0):
+                raise ConfigError(f"map_size must be two positive numbers, got {c['map_size']!r}")
+        for key in ("max_steps", "control_period"):
+            if int(c[key]) < 1:
+                raise ConfigError(f"{key} must be >= 1, got {c[key]!r}")
+        tol = c["goal_tolerance"]
+        if not (tol["distance"] > 0 and tol["heading"] > 0) or (tol["speed"] is not None and not tol["speed"] >= 0):
+            raise ConfigError(f"goal_tolerance values must be positive, got {tol}")
+        if c["reverse"] and not c["reverse_speed"] > 0:
+            raise ConfigError(f"reverse_speed must be positive, got {c['reverse_speed']!r}")
+        if (c["start"] is None) != (c["goal"] is None):
+            raise ConfigError("give both start and goal, or neither")
+
+    def define_spaces(self) -> None:
+        """The car, its limits, and the spaces; the spaces are rebuilt only when they change."""
+        c = self.config
+        self.car = CarShape(**c["vehicle"])
+        v_min = -c["reverse_speed"] if c["reverse"] else 0.0
+        self.limits = VehicleLimits(v_min=v_min, **c["limits"])
+        n_beams = int(c["lidar"]["beams"])
+        key = (n_beams, v_min / self.limits.v_max)
+        if getattr(self, "_spaces_key", None) == key:
+            return
+        self._spaces_key = key
+        low = np.concatenate([np.zeros(n_beams), [-np.inf, -np.inf, -1, -2, -2, -1, v_min / self.limits.v_max, -1, -1, -1]])
+        high = np.concatenate([np.ones(n_beams), [np.inf, np.inf, 1, 2, 2, 1, 1, 1, 1, 1]])
+        self.observation_space = gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+    # ----------------------------------------------------------------- the scene
+    def _load_scene(self) -> tuple[Scene, np.ndarray]:
+        """The scene in force and its static boxes ``(n, 5)`` (scene boxes + config obstacles)."""
+        c = self.config
+        scene = c["scene"]
+        if scene is None:
+            scene = Scene("custom", tuple(c["map_size"]))
+        elif isinstance(scene, str):
+            scene = scenarios.load(scene)
+        elif not isinstance(scene, Scene):
+            raise ConfigError(f"scene must be a scene name, a Scene or None, got {type(scene).__name__}")
+        extra = np.asarray(c["obstacles"], dtype=np.float64).reshape(-1, 5) if len(c["obstacles"]) else np.zeros((0, 5))
+        for row in extra:
+            Box(*row)  # validates sizes and finiteness with a clear message
+        return scene, np.concatenate([scene.box_array(), extra])
+
+    def _choose_task(self, scene: Scene, world_check) -> Task:
+        c = self.config
+        extra_npcs = tuple(NPCScript(np.asarray(n["state"]), np.asarray(n["controls"]).reshape(-1, 2))
+                           for n in c["npcs"])
+        if c["start"] is not None:
+            return Task(c["start"], c["goal"], extra_npcs)
+        if scene.tasks:
+            index = c["task_index"]
+            if index is None:
+                index = int(self.np_random.integers(len(scene.tasks)))
+            elif not 0 <= int(index) < len(scene.tasks):
+                raise ConfigError(f"task_index {index} out of range: scene {scene.name!r} has {len(scene.tasks)} tasks")
+            task = scene.tasks[int(index)]
+            return Task(task.start, task.goal, task.npcs + extra_npcs)
+        for _ in range(1000):  # the built-in sampler: the paper's empty-stage tasks
+            task = sample_empty_task(self.np_random, size=scene.size)
+            if world_check(task.start) and world_check(task.goal):
+                return Task(task.start, task.goal, extra_npcs)
+        raise ConfigError(f"could not sample a collision-free task in 1000 tries on map {scene.size}")
+
+    def _reset(self) -> None:
+        c = self.config
+        scene, boxes = self._load_scene()
+        self.scene_size = scene.size
+        period = scene.control_period if c["scene"] is not None else int(c["control_period"])
+        static_world = World(scene.size, boxes, 0, (self.car.length, self.car.width),
+                             (self.car.length, self.car.width), c["border"])
+
+        def free(state: np.ndarray) -> bool:
+            static_world.place_robot(kinematics.center_pose(state, self.car))
+            return not static_world.robot_collides()
+
+        task = self._choose_task(scene, free)
+        self._check_pose(task.start, "start", free)
+        self._check_pose(task.goal, "goal", free)
+        self.task = task
+        self.traffic = Traffic(task.npcs, period, self.limits, self.car)
+        if len(self.traffic):
+            self.world = World(scene.size, boxes, len(self.traffic), (self.car.length, self.car.width),
+                               (self.car.length, self.car.width), c["border"])
+            self.world.place_npcs(self.traffic.centers_at_step(0))
+        else:
+            self.world = static_world
+        self.state = np.array(task.start, dtype=np.float64)
+        self.state[3] = np.clip(self.state[3], self.limits.v_min, self.limits.v_max)
+        self.goal = np.array(task.goal, dtype=np.float64)
+        self.start_heading = float(self.state[2])
+        self.control = np.zeros(2)
+        self.steps = 0
+        self.time = 0.0
+        self.trajectory = [self.state.copy()]
+        self.world.place_robot(kinematics.center_pose(self.state, self.car))
+        if self.world.robot_collides():
+            raise ConfigError(f"the start {self.state[:3].tolist()} overlaps a moving car at t = 0")
+        self._distance = self._goal_distance()
+
+    def _check_pose(self, state: np.ndarray, what: str, free) -> None:
+        corners = kinematics.footprint(state, self.car)
+        w, h = self.scene_size
+        if corners.min() < 0 or np.any(corners[:, 0] > w) or np.any(corners[:, 1] > h):
+            raise ConfigError(f"the {what} {np.round(state[:3], 3).tolist()} puts the car outside the map [0, {w}] x [0, {h}]")
+        if not free(state):
+            raise ConfigError(f"the {what} {np.round(state[:3], 3).tolist()} puts the car inside an obstacle")
+
+    # ----------------------------------------------------------------- the loop
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        gym.Env.reset(self, seed=seed)
+        if options and "config" in options:
+            self.configure(options["config"])
+        self.define_spaces()
+        self.done = False
+        self._reset()
+        obs = self._observe()
+        info = {"is_success": False, "is_collision": False, "distance": self._distance,
+                "time": 0.0, **{t: 0.0 for t in REWARD_TERMS}}
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (2,):
+            raise ValueError(f"action must have shape (2,) = (a, omega) in [-1, 1], got shape {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be finite, got {action.tolist()}")
+        action = np.clip(action, -1.0, 1.0)
+        a, omega = action[0] * self.limits.a_max, action[1] * self.limits.omega_max
+        self.state, v_wanted, gamma_wanted = kinematics.step(self.state, a, omega, self.limits, self.car)
+        self.control = np.array([a, omega])
+        self.steps += 1
+        self.time = self.steps * self.limits.dt
+        self.trajectory.append(self.state.copy())
+        if len(self.traffic):
+            self.world.place_npcs(self.traffic.centers_at_step(self.steps))
+        self.world.place_robot(kinematics.center_pose(self.state, self.car))
+        collided = self.world.robot_collides()
+        last_distance, self._distance = self._distance, self._goal_distance()
+        success = not collided and self._goal_reached()
+        v = self.state[3]
+        terms = {
+            "r_goal": float(success),
+            "r_col": -float(collided),
+            "r_field": last_distance - self._distance,
+            "r_t": -1.0,
+            "r_backward": -float(v < 0),
+            "r_vmax": -float(v_wanted > self.limits.v_max or v_wanted < self.limits.v_min < 0),
+            "r_gammamax": -float(abs(gamma_wanted) > self.limits.gamma_max),
+        }
+        reward = float(np.dot(self.config["reward_weights"], [terms[t] for t in REWARD_TERMS]))
+        terminated = success or collided
+        truncated = not terminated and self.steps >= int(self.config["max_steps"])
+        self.done = terminated or truncated
+        info = {"is_success": success, "is_collision": collided, "distance": self._distance,
+                "time": self.time, **terms}
+        obs = self._observe()
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, info
+
+    def _goal_distance(self) -> float:
+        return float(math.hypot(self.goal[0] - self.state[0], self.goal[1] - self.state[1]))
+
+    def _goal_reached(self) -> bool:
+        tol = self.config["goal_tolerance"]
+        heading_error = abs(kinematics.wrap_angle(self.goal[2] - self.state[2]))
+        ok = self._distance <= tol["distance"] and heading_error <= tol["heading"]
+        if tol["speed"] is not None:
+            ok = ok and abs(self.goal[3] - self.state[3]) <= tol["speed"]
+        return bool(ok)
+
+    def lidar_angles(self) -> np.ndarray:
+        """World-frame angles of the beams: evenly over 360 degrees, the first straight ahead."""
+        n = int(self.config["lidar"]["beams"])
+        return self.state[2] + 2.0 * np.pi * np.arange(n) / n
+
+    def lidar_ranges(self) -> np.ndarray:
+        """Metres to the first obstacle along each beam, cast from the body centre."""
+        center = kinematics.center_pose(self.state, self.car)
+        return self.world.lidar(center[:2], self.lidar_angles(), float(self.config["lidar"]["range"]))
+
+    def _observe(self) -> np.ndarray:
+        s, g, lim = self.state, self.goal, self.limits
+        c, si = math.cos(s[2]), math.sin(s[2])
+        dx, dy = g[0] - s[0], g[1] - s[1]
+        features = np.array([
+            (c * dx + si * dy) / POSITION_SCALE,
+            (-si * dx + c * dy) / POSITION_SCALE,
+            kinematics.wrap_angle(g[2] - s[2]) / np.pi,
+            (g[3] - s[3]) / lim.v_max,
+            (g[4] - s[4]) / lim.gamma_max,
+            kinematics.wrap_angle(s[2] - self.start_heading) / np.pi,
+            s[3] / lim.v_max,
+            s[4] / lim.gamma_max,
+            self.control[0] / lim.a_max,
+            self.control[1] / lim.omega_max,
+        ])
+        ranges = self.lidar_ranges() / float(self.config["lidar"]["range"])
+        return np.concatenate([ranges, features]).astype(np.float32)
+
+    # ----------------------------------------------------------------- rendering
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn('render() called without a render_mode; make the env with render_mode="rgb_array"')
+            return None
+        if self.viewer is None:  # highway-env's name for it: AbstractEnv.close() closes it
+            from polamp_env.render import Renderer
+            self.viewer = Renderer(self, human=self.render_mode == "human")
+        return self.viewer.draw()

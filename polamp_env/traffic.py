@@ -1,0 +1,70 @@
+"""NPC cars: each follows its control script, so its pose is a pure function of time.
+
+Planners ask for Obs_i(t) at any t (paper, "Problem statement"); the env asks at its step
+times. Both read the same table, rolled out once and grown on demand.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from scenarios import kinematics
+from scenarios.kinematics import CarShape, VehicleLimits
+from scenarios.scene import NPCScript
+
+
+class Traffic:
+    """The moving cars of one episode or one planning query."""
+
+    def __init__(self, scripts: Sequence[NPCScript], control_period: int = 10,
+                 limits: VehicleLimits = VehicleLimits(), shape: CarShape = CarShape()) -> None:
+        self.control_period = control_period
+        self.limits = limits
+        self.shape = shape
+        self.initial = np.array([s.state for s in scripts], dtype=np.float64).reshape(-1, 5)
+        rows = max((len(s.controls) for s in scripts), default=0)
+        # a shorter script is padded with zero controls, which is what its end means anyway
+        self.controls = np.zeros((len(scripts), rows, 2))
+        for i, s in enumerate(scripts):
+            self.controls[i, :len(s.controls)] = s.controls
+        self._table = self.initial[None].copy()  # (steps + 1, n, 5)
+
+    def __len__(self) -> int:
+        return len(self.initial)
+
+    def states_at_step(self, k: int) -> np.ndarray:
+        """Rear-axle states ``(n, 5)`` after ``k`` steps."""
+        if k < 0:
+            raise ValueError(f"step index must be >= 0, got {k}")
+        if k >= len(self._table):
+            n_steps = max(k, 2 * (len(self._table) - 1), 64)
+            self._table = kinematics.rollout(self.initial, self.controls, n_steps,
+                                             self.control_period, self.limits, self.shape)
+        return self._table[k]
+
+    def states_at(self, t: float) -> np.ndarray:
+        """Rear-axle states ``(n, 5)`` at time ``t`` seconds, between steps too.
+
+        Within a step the model holds the step's new (v, gamma) (see ``kinematics.step``),
+        so the pose between two stamps lies on that step's exact arc.
+        """
+        if not np.isfinite(t) or t < 0:
+            raise ValueError(f"time must be finite and >= 0, got {t}")
+        k_float = t / self.limits.dt
+        k = int(np.floor(k_float + 1e-9))
+        frac = k_float - k
+        before = self.states_at_step(k)
+        if frac <= 1e-9:
+            return before
+        after = self.states_at_step(k + 1)
+        out = after.copy()
+        out[:, 0], out[:, 1], out[:, 2] = kinematics.arc(
+            before[:, 0], before[:, 1], before[:, 2], after[:, 3], after[:, 4],
+            frac * self.limits.dt, self.shape.wheelbase)
+        return out
+
+    def centers_at_step(self, k: int) -> np.ndarray:
+        """Body-centre poses ``(n, 3)`` after ``k`` steps (what the world and the renderer place)."""
+        return kinematics.center_pose(self.states_at_step(k), self.shape)

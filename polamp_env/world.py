@@ -1,0 +1,110 @@
+"""The pymunk world: static boxes, the map border, NPC cars and the robot.
+
+pymunk (Chipmunk2D) gives exact polygon collision (``shape_query``) and exact ray casts
+(segment queries) through its spatial index. No physics is integrated here: every body is
+kinematic or static and is placed at its pose each step, since the car follows eq. 1, not
+rigid-body dynamics.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymunk
+
+try:  # Chipmunk's own call, without pymunk's per-call Python wrapping: 2-3x faster lidar
+    from pymunk._chipmunk import ffi as _ffi
+    from pymunk._chipmunk import lib as _lib
+except ImportError:  # pragma: no cover - a pymunk without the cffi module
+    _ffi = _lib = None
+
+_ROBOT = 0b01
+_OBSTACLE = 0b10
+BORDER_THICKNESS = 5.0  # m, outside the map: deep enough that no step jumps across it
+
+
+class World:
+    """Obstacles and the robot's body in one pymunk space.
+
+    ``boxes`` is ``(n, 5)``: centre x, y, heading, length (along its heading), width.
+    ``npc_size`` and ``robot_size`` are (length, width) of the cars.
+    """
+
+    def __init__(self, size: tuple[float, float], boxes: np.ndarray, n_npcs: int,
+                 robot_size: tuple[float, float], npc_size: tuple[float, float],
+                 border: bool = True) -> None:
+        self.size = (float(size[0]), float(size[1]))
+        self.space = pymunk.Space()
+        self.boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 5)
+        obstacle_filter = pymunk.ShapeFilter(categories=_OBSTACLE)
+        static = self.space.static_body
+        shapes = [self._box_shape(static, b, obstacle_filter) for b in self.boxes]
+        if border:
+            w, h, t = self.size[0], self.size[1], BORDER_THICKNESS
+            for b in ((w / 2, -t / 2, 0, w + 2 * t, t), (w / 2, h + t / 2, 0, w + 2 * t, t),
+                      (-t / 2, h / 2, 0, t, h + 2 * t), (w + t / 2, h / 2, 0, t, h + 2 * t)):
+                shapes.append(self._box_shape(static, np.array(b), obstacle_filter))
+        self.space.add(*shapes)
+        self.npc_bodies = []
+        for _ in range(n_npcs):
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            shape = pymunk.Poly.create_box(body, npc_size)
+            shape.filter = obstacle_filter
+            self.space.add(body, shape)
+            self.npc_bodies.append(body)
+        self.robot_body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.robot_shape = pymunk.Poly.create_box(self.robot_body, robot_size)
+        self.robot_shape.filter = pymunk.ShapeFilter(categories=_ROBOT, mask=_OBSTACLE)
+        self.space.add(self.robot_body, self.robot_shape)
+        self._ray_filter = pymunk.ShapeFilter(mask=_OBSTACLE)
+        self._ray_info = _ffi.new("cpSegmentQueryInfo *") if _ffi is not None else None
+
+    @staticmethod
+    def _box_shape(body: pymunk.Body, box: np.ndarray, shape_filter: pymunk.ShapeFilter) -> pymunk.Poly:
+        x, y, theta, length, width = box
+        c, s = math.cos(theta), math.sin(theta)
+        corners = [(x + c * lx - s * ly, y + s * lx + c * ly)
+                   for lx, ly in ((-length / 2, -width / 2), (length / 2, -width / 2),
+                                  (length / 2, width / 2), (-length / 2, width / 2))]
+        shape = pymunk.Poly(body, corners)
+        shape.filter = shape_filter
+        return shape
+
+    def place_npcs(self, centers: np.ndarray) -> None:
+        """Move the NPC bodies to body-centre poses ``(n, 3)``."""
+        for body, (x, y, theta) in zip(self.npc_bodies, centers.tolist()):
+            body.position = (x, y)
+            body.angle = theta
+            self.space.reindex_shapes_for_body(body)
+
+    def place_robot(self, center: np.ndarray) -> None:
+        """Move the robot's body to the body-centre pose (x, y, theta)."""
+        self.robot_body.position = (float(center[0]), float(center[1]))
+        self.robot_body.angle = float(center[2])
+        self.space.reindex_shapes_for_body(self.robot_body)
+
+    def robot_collides(self) -> bool:
+        """Whether the robot's body overlaps any box, the border or an NPC car (exact)."""
+        return len(self.space.shape_query(self.robot_shape)) > 0
+
+    def lidar(self, origin: tuple[float, float], angles: np.ndarray, max_range: float,
+              fast: bool = True) -> np.ndarray:
+        """Distance along each world-frame ray angle to the first obstacle, capped at ``max_range``.
+
+        The robot's own body is not seen; a ray starting inside an obstacle reads 0.
+        ``fast=False`` goes through pymunk's public API (slower; the tests check both agree).
+        """
+        x, y = float(origin[0]), float(origin[1])
+        ends = [(x + max_range * math.cos(a), y + max_range * math.sin(a)) for a in angles.tolist()]
+        alphas = []
+        if fast and _lib is not None:
+            info, space, flt, null = self._ray_info, self.space._space, self._ray_filter, _ffi.NULL
+            for end in ends:
+                hit = _lib.cpSpaceSegmentQueryFirst(space, (x, y), end, 0.0, flt, info)
+                alphas.append(info.alpha if hit != null else 1.0)
+        else:
+            for end in ends:
+                hit = self.space.segment_query_first((x, y), end, 0.0, self._ray_filter)
+                alphas.append(hit.alpha if hit is not None else 1.0)
+        return np.asarray(alphas) * max_range
