@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from polamp_env import dynamics
 from scenarios import kinematics
 from scenarios.kinematics import CarShape, VehicleLimits
 from scenarios.scene import NPCScript
@@ -29,7 +30,9 @@ class Traffic:
         self.controls = np.zeros((len(scripts), rows, 2))
         for i, s in enumerate(scripts):
             self.controls[i, :len(s.controls)] = s.controls
-        self._table = self.initial[None].copy()  # (steps + 1, n, 5)
+        self._params = dynamics.params(limits, shape)
+        self._table = self.initial[None].copy()  # (steps + 1, n, 5), grown on demand
+        self._centers = kinematics.center_pose(self._table, shape)
 
     def __len__(self) -> int:
         return len(self.initial)
@@ -39,10 +42,17 @@ class Traffic:
         if k < 0:
             raise ValueError(f"step index must be >= 0, got {k}")
         if k >= len(self._table):
-            n_steps = max(k, 2 * (len(self._table) - 1), 64)
-            self._table = kinematics.rollout(self.initial, self.controls, n_steps,
-                                             self.control_period, self.limits, self.shape)
+            self._grow(max(k + 1, 2 * len(self._table), 64))
         return self._table[k]
+
+    def _grow(self, length: int) -> None:
+        """Extend the table to ``length`` rows, continuing from its last row."""
+        known = len(self._table)
+        more = np.empty((length - known + 1,) + self.initial.shape)
+        more[0] = self._table[-1]
+        dynamics.rollout_into(more, self.controls, known - 1, self.control_period, self._params)
+        self._table = np.concatenate([self._table, more[1:]])
+        self._centers = np.concatenate([self._centers, kinematics.center_pose(more[1:], self.shape)])
 
     def states_at(self, t: float) -> np.ndarray:
         """Rear-axle states ``(n, 5)`` at time ``t`` seconds, between steps too.
@@ -67,4 +77,5 @@ class Traffic:
 
     def centers_at_step(self, k: int) -> np.ndarray:
         """Body-centre poses ``(n, 3)`` after ``k`` steps (what the world and the renderer place)."""
-        return kinematics.center_pose(self.states_at_step(k), self.shape)
+        self.states_at_step(k)
+        return self._centers[k]

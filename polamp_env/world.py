@@ -74,15 +74,21 @@ class World:
     def place_npcs(self, centers: np.ndarray) -> None:
         """Move the NPC bodies to body-centre poses ``(n, 3)``."""
         for body, (x, y, theta) in zip(self.npc_bodies, centers.tolist()):
+            self._place(body, x, y, theta)
+
+    def place_robot(self, center) -> None:
+        """Move the robot's body to the body-centre pose (x, y, theta)."""
+        self._place(self.robot_body, float(center[0]), float(center[1]), float(center[2]))
+
+    def _place(self, body: pymunk.Body, x: float, y: float, theta: float) -> None:
+        if _lib is not None:  # the same three calls pymunk's setters make, minus their type checks
+            _lib.cpBodySetPosition(body._body, (x, y))
+            _lib.cpBodySetAngle(body._body, theta)
+            _lib.cpSpaceReindexShapesForBody(self.space._space, body._body)
+        else:  # pragma: no cover
             body.position = (x, y)
             body.angle = theta
             self.space.reindex_shapes_for_body(body)
-
-    def place_robot(self, center: np.ndarray) -> None:
-        """Move the robot's body to the body-centre pose (x, y, theta)."""
-        self.robot_body.position = (float(center[0]), float(center[1]))
-        self.robot_body.angle = float(center[2])
-        self.space.reindex_shapes_for_body(self.robot_body)
 
     def robot_collides(self) -> bool:
         """Whether the robot's body overlaps any box, the border or an NPC car (exact)."""
@@ -96,7 +102,7 @@ class World:
         ``fast=False`` goes through pymunk's public API (slower; the tests check both agree).
         """
         x, y = float(origin[0]), float(origin[1])
-        ends = [(x + max_range * math.cos(a), y + max_range * math.sin(a)) for a in angles.tolist()]
+        ends = list(zip((x + max_range * np.cos(angles)).tolist(), (y + max_range * np.sin(angles)).tolist()))
         alphas = []
         if fast and _lib is not None:
             info, space, flt, null = self._ray_info, self.space._space, self._ray_filter, _ffi.NULL

@@ -17,6 +17,7 @@ import numpy as np
 from highway_env.envs.common.abstract import AbstractEnv
 
 import scenarios
+from polamp_env import dynamics
 from polamp_env.traffic import Traffic
 from polamp_env.world import World
 from scenarios import kinematics
@@ -31,6 +32,11 @@ POSITION_SCALE = 20.0  # m: goal offsets are divided by this to be O(1)
 
 class ConfigError(ValueError):
     """A configuration value the environment cannot use."""
+
+
+def _wrap(angle: float) -> float:
+    """A scalar angle wrapped into [-pi, pi) (the same rule as kinematics.wrap_angle)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _merge(base: dict, update: dict, path: str = "") -> dict:
@@ -136,6 +142,9 @@ class PolampParkingEnv(AbstractEnv):
         self.car = CarShape(**c["vehicle"])
         v_min = -c["reverse_speed"] if c["reverse"] else 0.0
         self.limits = VehicleLimits(v_min=v_min, **c["limits"])
+        self._params = dynamics.params(self.limits, self.car)
+        beam_angles = 2.0 * np.pi * np.arange(int(c["lidar"]["beams"])) / int(c["lidar"]["beams"])
+        self._beam_angles = beam_angles
         n_beams = int(c["lidar"]["beams"])
         key = (n_beams, v_min / self.limits.v_max)
         if getattr(self, "_spaces_key", None) == key:
@@ -245,22 +254,25 @@ class PolampParkingEnv(AbstractEnv):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (2,):
             raise ValueError(f"action must have shape (2,) = (a, omega) in [-1, 1], got shape {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError(f"action must be finite, got {action.tolist()}")
-        action = np.clip(action, -1.0, 1.0)
-        a, omega = action[0] * self.limits.a_max, action[1] * self.limits.omega_max
-        self.state, v_wanted, gamma_wanted = kinematics.step(self.state, a, omega, self.limits, self.car)
-        self.control = np.array([a, omega])
+        a, omega = action.tolist()
+        if not (math.isfinite(a) and math.isfinite(omega)):
+            raise ValueError(f"action must be finite, got {[a, omega]}")
+        self.control = np.array([min(max(a, -1.0), 1.0) * self.limits.a_max,
+                                 min(max(omega, -1.0), 1.0) * self.limits.omega_max])
+        new_state, wanted = np.empty((1, 5)), np.empty((1, 2))
+        dynamics.step_into(self.state[None], self.control[:1], self.control[1:], self._params, new_state, wanted)
+        self.state = new_state[0]
+        v_wanted, gamma_wanted = wanted[0].tolist()
         self.steps += 1
         self.time = self.steps * self.limits.dt
         self.trajectory.append(self.state.copy())
         if len(self.traffic):
             self.world.place_npcs(self.traffic.centers_at_step(self.steps))
-        self.world.place_robot(kinematics.center_pose(self.state, self.car))
+        self.world.place_robot(self._center())
         collided = self.world.robot_collides()
         last_distance, self._distance = self._distance, self._goal_distance()
         success = not collided and self._goal_reached()
-        v = self.state[3]
+        v = float(self.state[3])
         terms = {
             "r_goal": float(success),
             "r_col": -float(collided),
@@ -270,7 +282,7 @@ class PolampParkingEnv(AbstractEnv):
             "r_vmax": -float(v_wanted > self.limits.v_max or v_wanted < self.limits.v_min < 0),
             "r_gammamax": -float(abs(gamma_wanted) > self.limits.gamma_max),
         }
-        reward = float(np.dot(self.config["reward_weights"], [terms[t] for t in REWARD_TERMS]))
+        reward = float(sum(w * terms[t] for w, t in zip(self.config["reward_weights"], REWARD_TERMS)))
         terminated = success or collided
         truncated = not terminated and self.steps >= int(self.config["max_steps"])
         self.done = terminated or truncated
@@ -286,40 +298,48 @@ class PolampParkingEnv(AbstractEnv):
 
     def _goal_reached(self) -> bool:
         tol = self.config["goal_tolerance"]
-        heading_error = abs(kinematics.wrap_angle(self.goal[2] - self.state[2]))
+        heading_error = abs(_wrap(self.goal[2] - self.state[2]))
         ok = self._distance <= tol["distance"] and heading_error <= tol["heading"]
         if tol["speed"] is not None:
             ok = ok and abs(self.goal[3] - self.state[3]) <= tol["speed"]
         return bool(ok)
 
+    def _center(self) -> tuple[float, float, float]:
+        """The body centre (x, y, theta) of the robot, where its shape and its lidar sit."""
+        x, y, theta = self.state[:3].tolist()
+        d = self.car.center_offset
+        return x + d * math.cos(theta), y + d * math.sin(theta), theta
+
     def lidar_angles(self) -> np.ndarray:
         """World-frame angles of the beams: evenly over 360 degrees, the first straight ahead."""
-        n = int(self.config["lidar"]["beams"])
-        return self.state[2] + 2.0 * np.pi * np.arange(n) / n
+        return self.state[2] + self._beam_angles
 
     def lidar_ranges(self) -> np.ndarray:
         """Metres to the first obstacle along each beam, cast from the body centre."""
-        center = kinematics.center_pose(self.state, self.car)
-        return self.world.lidar(center[:2], self.lidar_angles(), float(self.config["lidar"]["range"]))
+        return self.world.lidar(self._center()[:2], self.lidar_angles(), float(self.config["lidar"]["range"]))
 
     def _observe(self) -> np.ndarray:
-        s, g, lim = self.state, self.goal, self.limits
-        c, si = math.cos(s[2]), math.sin(s[2])
-        dx, dy = g[0] - s[0], g[1] - s[1]
-        features = np.array([
-            (c * dx + si * dy) / POSITION_SCALE,
-            (-si * dx + c * dy) / POSITION_SCALE,
-            kinematics.wrap_angle(g[2] - s[2]) / np.pi,
-            (g[3] - s[3]) / lim.v_max,
-            (g[4] - s[4]) / lim.gamma_max,
-            kinematics.wrap_angle(s[2] - self.start_heading) / np.pi,
-            s[3] / lim.v_max,
-            s[4] / lim.gamma_max,
-            self.control[0] / lim.a_max,
-            self.control[1] / lim.omega_max,
-        ])
-        ranges = self.lidar_ranges() / float(self.config["lidar"]["range"])
-        return np.concatenate([ranges, features]).astype(np.float32)
+        (x, y, theta, v, gamma), (gx, gy, gtheta, gv, ggamma) = self.state.tolist(), self.goal.tolist()
+        a, omega = self.control.tolist()
+        lim = self.limits
+        c, s = math.cos(theta), math.sin(theta)
+        dx, dy = gx - x, gy - y
+        features = [
+            (c * dx + s * dy) / POSITION_SCALE,
+            (-s * dx + c * dy) / POSITION_SCALE,
+            _wrap(gtheta - theta) / math.pi,
+            (gv - v) / lim.v_max,
+            (ggamma - gamma) / lim.gamma_max,
+            _wrap(theta - self.start_heading) / math.pi,
+            v / lim.v_max,
+            gamma / lim.gamma_max,
+            a / lim.a_max,
+            omega / lim.omega_max,
+        ]
+        obs = np.empty(len(self._beam_angles) + len(features), dtype=np.float32)
+        obs[:len(self._beam_angles)] = self.lidar_ranges() / float(self.config["lidar"]["range"])
+        obs[len(self._beam_angles):] = features
+        return obs
 
     # ----------------------------------------------------------------- rendering
     def render(self) -> np.ndarray | None:

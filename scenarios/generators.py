@@ -1,0 +1,354 @@
+"""Seeded task, NPC-script and map generators.
+
+Every generator takes a ``numpy.random.Generator`` and draws from it alone, so the same
+seed gives the same output. Poses are rear-axle states ``(x, y, theta, v, gamma)``; the
+start and goal of every generated task stand still (v = gamma = 0).
+
+NPC scripts are built one control row at a time (:func:`npc_script`): each row is drawn
+until one keeps the car inside the map and off every static box for the row *and* for an
+emergency stop after it, so a car that finds no way on can always brake where it is. A
+script ends with a braking row; with ``v_min = 0`` (the default limits) the car then
+stays where it stopped forever, hence inside the map and off the boxes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from scenarios.geometry import car_rect, corners_of, inside_map, rects_overlap
+from scenarios.kinematics import CarShape, VehicleLimits, center_pose, footprint, rear_axle_pose, rollout, step, wrap_angle
+from scenarios.scene import Box, NPCScript, Scene, Task
+
+MAX_TRIES = 100_000
+
+
+def _state(x: float, y: float, theta: float, v: float = 0.0) -> np.ndarray:
+    return np.array([x, y, float(wrap_angle(theta)), v, 0.0])
+
+
+def pose_is_free(state: np.ndarray, size: tuple[float, float], box_corners: np.ndarray,
+                 margin: float = 0.0, shape: CarShape = CarShape()) -> bool:
+    """Whether a car at ``state`` lies inside the map (by ``margin``) and off every box (by ``margin``)."""
+    car = car_rect(state, margin, shape)
+    if not inside_map(footprint(state, shape), size, margin):
+        return False
+    return not (len(box_corners) and rects_overlap(car[None], box_corners).any())
+
+
+# ---------------------------------------------------------------- robot tasks
+
+def sample_empty_task(
+    rng: np.random.Generator, size: tuple[float, float] = (40.0, 40.0), min_distance: float = 15.0,
+    max_distance: float = 30.0, max_heading_difference: float = math.pi / 4, margin: float = 3.0,
+    shape: CarShape = CarShape(),
+) -> Task:
+    """A task for the empty stage: start and goal at rest, both cars inside the map by ``margin``,
+    rear-axle distance in [min_distance, max_distance], heading difference <= max_heading_difference.
+
+    The start is uniform over the map, the goal at a uniform distance and bearing from it;
+    candidates that leave the map are rejected.
+    """
+    return sample_static_task(rng, (), size, min_distance, max_distance, max_heading_difference, margin, shape)
+
+
+def sample_static_task(
+    rng: np.random.Generator, boxes: Sequence[Box], size: tuple[float, float] = (40.0, 40.0),
+    min_distance: float = 15.0, max_distance: float = 30.0, max_heading_difference: float = math.pi / 4,
+    margin: float = 0.5, shape: CarShape = CarShape(),
+) -> Task:
+    """A task on a map with static ``boxes`` (the static stage on fragments): the rules of
+    :func:`sample_empty_task`, and both cars keep ``margin`` from every box and the border."""
+    if not 0 <= min_distance <= max_distance:
+        raise ValueError(f"need 0 <= min_distance <= max_distance, got {min_distance}, {max_distance}")
+    if not 0 <= max_heading_difference <= math.pi:
+        raise ValueError(f"max_heading_difference must lie in [0, pi], got {max_heading_difference}")
+    corners = corners_of(boxes)
+    width, height = size
+    for _ in range(MAX_TRIES):
+        start = _state(rng.uniform(0, width), rng.uniform(0, height), rng.uniform(-math.pi, math.pi))
+        if not pose_is_free(start, size, corners, margin, shape):
+            continue
+        distance = rng.uniform(min_distance, max_distance)
+        bearing = rng.uniform(-math.pi, math.pi)
+        heading = start[2] + rng.uniform(-max_heading_difference, max_heading_difference)
+        goal = _state(start[0] + distance * math.cos(bearing), start[1] + distance * math.sin(bearing), heading)
+        if pose_is_free(goal, size, corners, margin, shape):
+            return Task(start, goal)
+    raise RuntimeError(f"no valid task found in {MAX_TRIES} tries on a {size} map with {len(boxes)} boxes")
+
+
+def sample_evaluation_task(
+    rng: np.random.Generator, boxes: Sequence[Box], size: tuple[float, float] = (100.0, 60.0),
+    min_distance: float = 50.0, margin: float = 1.0, shape: CarShape = CarShape(),
+) -> Task:
+    """An evaluation task on a 100 x 60 map (paper, sec. V): start-goal distance >= ``min_distance``,
+    headings multiples of 90 deg, positions on the whole-metre grid like the authors' tasks."""
+    corners = corners_of(boxes)
+    def pose() -> np.ndarray:
+        return _state(float(rng.integers(0, int(size[0]) + 1)), float(rng.integers(0, int(size[1]) + 1)),
+                      math.pi / 2 * int(rng.integers(0, 4)))
+    for _ in range(MAX_TRIES):
+        start, goal = pose(), pose()
+        if (math.dist(start[:2], goal[:2]) >= min_distance and pose_is_free(start, size, corners, margin, shape)
+                and pose_is_free(goal, size, corners, margin, shape)):
+            return Task(start, goal)
+    raise RuntimeError(f"no evaluation task with distance >= {min_distance} found in {MAX_TRIES} tries")
+
+
+# ---------------------------------------------------------------- NPC scripts
+
+@dataclass(frozen=True)
+class NPCStyle:
+    """How an NPC drives: the ranges its target speed and steering are drawn from.
+
+    Each control row steers towards a freshly drawn target speed and steering angle; the
+    last ``fallback`` share of a row's candidates draws the steering from the full range,
+    so a car that prefers going straight can still turn away from a wall.
+    """
+
+    min_speed: float = 0.5
+    max_speed: float = 4.0
+    steer: float = 1.0          # share of gamma_max the preferred candidates steer within
+    candidates: int = 24
+    fallback: float = 0.5
+    decimals: int = 3           # controls are rounded so the stored script is what was checked
+
+
+def _brake(limits: VehicleLimits) -> np.ndarray:
+    return np.array([-limits.a_max, 0.0])
+
+
+def _candidates(rng: np.random.Generator, state: np.ndarray, style: NPCStyle, limits: VehicleLimits,
+                period: int) -> np.ndarray:
+    n = style.candidates
+    hold = period * limits.dt
+    v_target = rng.uniform(style.min_speed, style.max_speed, n)
+    share = np.where(np.arange(n) < n * (1 - style.fallback), style.steer, 1.0)
+    g_target = rng.uniform(-1, 1, n) * share * limits.gamma_max
+    a = np.clip((v_target - state[3]) / hold, -limits.a_max, limits.a_max)
+    omega = np.clip((g_target - state[4]) / hold, -limits.omega_max, limits.omega_max)
+    return np.round(np.stack([a, omega], axis=1), style.decimals)
+
+
+def _clear(paths: np.ndarray, size, box_corners, shape, rest_forbidden, early_forbidden, early_mask) -> np.ndarray:
+    """Which candidate paths ``(n, k, 5)`` stay inside the map and off the boxes; the last state
+    must also be off ``rest_forbidden`` and states flagged by ``early_mask`` off ``early_forbidden``."""
+    cars = footprint(paths, shape)                                         # (n, k, 4, 2)
+    ok = inside_map(cars, size).all(1)
+    if len(box_corners):
+        ok &= ~rects_overlap(cars[:, :, None], box_corners[None, None]).any((1, 2))
+    if len(rest_forbidden):
+        ok &= ~rects_overlap(cars[:, -1, None], rest_forbidden[None]).any(1)
+    if len(early_forbidden) and early_mask.any():
+        ok &= ~rects_overlap(cars[:, early_mask, None], early_forbidden[None, None]).any((1, 2))
+    return ok
+
+
+def _roll(states: np.ndarray, controls: np.ndarray, n: int, limits, shape) -> np.ndarray:
+    """Batched rollout: states ``(c, 5)`` under constant controls ``(c, 2)`` for ``n`` steps -> ``(c, n, 5)``."""
+    out = np.empty((len(states), n, 5))
+    s = states
+    for k in range(n):
+        s = step(s, controls[:, 0], controls[:, 1], limits, shape)[0]
+        out[:, k] = s
+    return out
+
+
+def npc_script(
+    rng: np.random.Generator, state: np.ndarray, size: tuple[float, float], boxes: Sequence[Box] | np.ndarray,
+    duration: float = 60.0, style: NPCStyle = NPCStyle(), prefix: np.ndarray | None = None,
+    rest_forbidden: np.ndarray | None = None, early_forbidden: np.ndarray | None = None, early_time: float = 3.0,
+    control_period: int = 10, limits: VehicleLimits = VehicleLimits(), shape: CarShape = CarShape(),
+) -> tuple[np.ndarray, bool]:
+    """A control script ``(m, 2)`` for an NPC starting at ``state``, and whether it drove the full
+    ``duration`` (False: it found no safe row and braked early).
+
+    ``prefix`` rows are taken as given (the adversarial approach); the rows after them are drawn
+    as described in the module docstring. ``rest_forbidden`` (corners ``(k, 4, 2)``, e.g. the
+    robot's goal) may be crossed but not stopped on; ``early_forbidden`` (e.g. the robot's
+    start) may not be entered during the first ``early_time`` seconds.
+    """
+    box_c = boxes if isinstance(boxes, np.ndarray) and boxes.ndim == 3 else corners_of(boxes)
+    empty = np.zeros((0, 4, 2))
+    rest_forbidden = empty if rest_forbidden is None else rest_forbidden
+    early_forbidden = empty if early_forbidden is None else early_forbidden
+    brake = _brake(limits)
+    rows = [] if prefix is None else [np.asarray(r, dtype=np.float64) for r in np.asarray(prefix).reshape(-1, 2)]
+    s = rollout(state, np.array(rows).reshape(-1, 2), len(rows) * control_period, control_period, limits, shape)[-1]
+    early_steps = int(round(early_time / limits.dt))
+    total_rows = int(math.ceil(duration / (control_period * limits.dt)))
+    completed = True
+    while len(rows) < total_rows:
+        cand = _candidates(rng, s, style, limits, control_period)
+        seg = _roll(np.repeat(s[None], len(cand), 0), cand, control_period, limits, shape)
+        tail = _roll(seg[:, -1], np.repeat(brake[None], len(cand), 0), control_period, limits, shape)
+        paths = np.concatenate([seg, tail], axis=1)
+        first = len(rows) * control_period + 1
+        early = np.arange(first, first + paths.shape[1]) <= early_steps
+        ok = np.flatnonzero(_clear(paths, size, box_c, shape, rest_forbidden, early_forbidden, early))
+        if not len(ok):
+            completed = False
+            break
+        rows.append(cand[ok[0]])
+        s = seg[ok[0], -1]
+    rows.append(brake)
+    return np.array(rows), completed
+
+
+def place_npcs(
+    rng: np.random.Generator, count: int, size: tuple[float, float], boxes: Sequence[Box],
+    robot_poses: Sequence[np.ndarray], duration: float = 60.0, style: NPCStyle = NPCStyle(),
+    clearance: float = 1.0, control_period: int = 10, limits: VehicleLimits = VehicleLimits(),
+    shape: CarShape = CarShape(),
+) -> tuple[list[NPCScript], dict]:
+    """``count`` NPCs at random free poses, each with a script from :func:`npc_script`.
+
+    An NPC starts inside the map, off every box, at least ``clearance`` away from every robot
+    pose in ``robot_poses`` (starts and goals) and off the earlier NPCs' starts; it may not
+    stop on a robot pose nor enter one during the first seconds. Returns the NPCs and counts
+    (how many drove their full duration).
+    """
+    box_c = corners_of(boxes)
+    robots = car_rect(np.array(robot_poses).reshape(-1, 5), clearance, shape)
+    npcs, starts, full = [], [], 0
+    brake = _brake(limits)
+    for _ in range(count):
+        for _ in range(MAX_TRIES):
+            v = round(float(rng.uniform(0.0, style.max_speed)), 3)
+            s = np.round(_state(rng.uniform(0, size[0]), rng.uniform(0, size[1]), rng.uniform(-math.pi, math.pi), v), 3)
+            car = footprint(s, shape)
+            if not pose_is_free(s, size, box_c, 0.0, shape) or rects_overlap(car[None], robots).any():
+                continue
+            if starts and rects_overlap(car[None], np.array(starts)).any():
+                continue
+            tail = _roll(s[None], brake[None], control_period, limits, shape)
+            if _clear(tail, size, box_c, shape, robots, robots, np.ones(control_period, bool))[0]:
+                break
+        else:
+            raise RuntimeError(f"could not place NPC {len(npcs)} of {count} in {MAX_TRIES} tries")
+        controls, completed = npc_script(rng, s, size, box_c, duration, style, None, robots, robots,
+                                         control_period=control_period, limits=limits, shape=shape)
+        full += completed
+        starts.append(car)
+        npcs.append(NPCScript(s, controls))
+    return npcs, {"npcs": count, "npcs_full_duration": full}
+
+
+def adversarial_npc(
+    rng: np.random.Generator, task: Task, size: tuple[float, float], boxes: Sequence[Box],
+    robot_speed: tuple[float, float] = (2.0, 3.0), crossing: tuple[float, float] = (0.3, 0.8),
+    approach: tuple[float, float] = (4.0, 20.0), duration: float = 30.0, style: NPCStyle = NPCStyle(),
+    clearance: float = 1.0, control_period: int = 10, limits: VehicleLimits = VehicleLimits(),
+    shape: CarShape = CarShape(),
+) -> NPCScript:
+    """An NPC whose body centre crosses the robot's straight start-goal line at the moment a
+    robot driving that line at a speed drawn from ``robot_speed`` gets there.
+
+    The crossing point lies at a share drawn from ``crossing`` of the line; the NPC drives
+    straight at constant speed over a distance drawn from ``approach`` at 45-135 deg to the
+    line, then on as :func:`npc_script` draws. Its start and approach are checked like any NPC's.
+    """
+    box_c = corners_of(boxes)
+    robots = car_rect(np.stack([task.start, task.goal]), clearance, shape)
+    p0, p1 = task.start[:2], task.goal[:2]
+    line = math.atan2(*(p1 - p0)[::-1])
+    hold = control_period * limits.dt
+    brake = _brake(limits)
+    for _ in range(MAX_TRIES):
+        u = rng.uniform(*crossing)
+        point = p0 + u * (p1 - p0)
+        t_cross = u * float(np.linalg.norm(p1 - p0)) / rng.uniform(*robot_speed)
+        distance = rng.uniform(*approach)
+        speed = distance / t_cross
+        if not 0.5 <= speed <= limits.v_max:
+            continue
+        heading = line + rng.choice([-1.0, 1.0]) * rng.uniform(math.pi / 4, 3 * math.pi / 4)
+        centre = np.array([point[0] - distance * math.cos(heading), point[1] - distance * math.sin(heading), heading])
+        s = np.round(np.concatenate([rear_axle_pose(centre, shape), [speed, 0.0]]), 3)
+        if not pose_is_free(s, size, box_c, 0.0, shape) or rects_overlap(footprint(s, shape)[None], robots).any():
+            continue
+        n_hold = int(math.ceil(t_cross / hold)) + 1
+        prefix = np.zeros((n_hold, 2))
+        path = rollout(s, np.vstack([prefix, brake]), (n_hold + 1) * control_period, control_period, limits, shape)
+        early = np.arange(len(path) - 1) * limits.dt <= 3.0
+        if not _clear(path[None, 1:], size, box_c, shape, robots, robots, early)[0]:
+            continue
+        controls, _ = npc_script(rng, s, size, box_c, max(duration, n_hold * hold), style, prefix, robots, robots,
+                                 control_period=control_period, limits=limits, shape=shape)
+        return NPCScript(s, controls)
+    raise RuntimeError(f"no adversarial NPC found in {MAX_TRIES} tries")
+
+
+def sample_dynamic_task(
+    rng: np.random.Generator, boxes: Sequence[Box] = (), size: tuple[float, float] = (40.0, 40.0),
+    min_distance: float = 15.0, max_distance: float = 30.0, max_heading_difference: float = math.pi / 4,
+    margin: float = 0.5, robot_speed: tuple[float, float] = (2.0, 3.0), duration: float = 30.0,
+    shape: CarShape = CarShape(),
+) -> Task:
+    """A dynamic-stage task: a static-stage task plus one :func:`adversarial_npc`."""
+    task = sample_static_task(rng, boxes, size, min_distance, max_distance, max_heading_difference, margin, shape)
+    npc = adversarial_npc(rng, task, size, boxes, robot_speed=robot_speed, duration=duration, shape=shape)
+    return Task(task.start, task.goal, (npc,))
+
+
+# ---------------------------------------------------------------- procedural parking lot
+
+def parking_lot(
+    rng: np.random.Generator, size: tuple[float, float] = (60.0, 50.0), slot_width: float = 2.7,
+    slot_depth: float = 5.0, aisle: float = 7.0, lane: float = 7.0, occupancy: float = 0.75,
+    n_tasks: int = 0, name: str = "parking-lot", shape: CarShape = CarShape(),
+) -> Scene:
+    """A parking lot: double rows of perpendicular slots (cars parked nose-in, with jitter, some
+    slots empty) separated by aisles, an entry lane on the left and an exit lane on the right.
+
+    With ``n_tasks`` the scene also holds parking tasks: start in the entry lane facing into
+    the lot, goal centred in an empty slot facing into it (reachable driving forward).
+    """
+    width, height = size
+    x0, x1 = lane, width - lane
+    n_slots = int((x1 - x0) // slot_width)
+    if n_slots < 1:
+        raise ValueError(f"map {size} is too narrow for slots between two {lane} m lanes")
+    # rows from the bottom: a single row against the border, then double rows, each with an aisle below
+    rows: list[tuple[float, float]] = []    # (slot centre y, heading into the slot)
+    y = 0.0
+    rows.append((y + slot_depth / 2, -math.pi / 2))
+    y += slot_depth + aisle
+    while y + 2 * slot_depth + aisle <= height:
+        rows.append((y + slot_depth / 2, math.pi / 2))
+        rows.append((y + 1.5 * slot_depth, -math.pi / 2))
+        y += 2 * slot_depth + aisle
+    if y + slot_depth <= height:
+        rows.append((y + slot_depth / 2, math.pi / 2))
+    boxes, empty = [], []
+    start_x = x0 + (x1 - x0 - n_slots * slot_width) / 2
+    for cy, heading in rows:
+        for i in range(n_slots):
+            cx = start_x + (i + 0.5) * slot_width
+            if rng.random() >= occupancy:
+                empty.append((cx, cy, heading))
+                continue
+            length = shape.length + rng.uniform(-0.3, 0.5)
+            car_width = shape.width + rng.uniform(-0.2, 0.1)
+            jitter = (slot_width - car_width) / 2 - 0.15
+            boxes.append(Box(round(cx + rng.uniform(-jitter, jitter), 3),
+                             round(cy + rng.uniform(-0.3, 0.3), 3),
+                             round(heading + rng.uniform(-0.04, 0.04), 4), round(length, 3), round(car_width, 3)))
+    tasks = []
+    box_c = corners_of(boxes)
+    order = rng.permutation(len(empty))
+    for k in order[:n_tasks]:
+        cx, cy, heading = empty[k]
+        goal = np.concatenate([rear_axle_pose(np.array([cx, cy, heading]), shape), [0.0, 0.0]])
+        for _ in range(MAX_TRIES):
+            start = _state(rng.uniform(1.5, lane - 1.5), rng.uniform(3.0, height - 3.0), 0.0)
+            if pose_is_free(start, size, box_c, 0.5, shape):
+                break
+        tasks.append(Task(np.round(start, 3), goal))
+    meta = {"generator": "scenarios.generators.parking_lot", "slots": len(rows) * n_slots,
+            "parked": len(boxes), "rows": len(rows)}
+    return Scene(name, size, tuple(boxes), tuple(tasks), 10, meta)

@@ -1,0 +1,59 @@
+"""Rectangle tests the loaders and generators need, vectorised with numpy.
+
+Cars and boxes are all rectangles, so the separating-axis test is exact and cheap; it lets
+the generators reject thousands of candidate poses and NPC trajectories at once. The tests
+check the results independently with shapely.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from scenarios.kinematics import CarShape, box_corners, center_pose
+
+
+def _axes(corners: np.ndarray) -> np.ndarray:
+    """Unit edge normals ``(..., 2, 2)`` of rectangles given by corners ``(..., 4, 2)``."""
+    edges = np.stack([corners[..., 1, :] - corners[..., 0, :], corners[..., 3, :] - corners[..., 0, :]], axis=-2)
+    return edges / np.linalg.norm(edges, axis=-1, keepdims=True)
+
+
+def rects_overlap(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Whether rectangles ``a`` and ``b`` (corners ``(..., 4, 2)``, broadcast) share interior.
+
+    Touching edges do not count (a gap of ``tol`` or less is a touch, not an overlap).
+    """
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    axes = np.concatenate([_axes(a), _axes(b)], axis=-2)          # (..., 4, 2)
+    pa = np.einsum("...kd,...cd->...kc", axes, a)                 # (..., 4 axes, 4 corners)
+    pb = np.einsum("...kd,...cd->...kc", axes, b)
+    separated = (pa.max(-1) <= pb.min(-1) + tol) | (pb.max(-1) <= pa.min(-1) + tol)
+    return ~separated.any(-1)
+
+
+def inside_map(corners: np.ndarray, size: tuple[float, float], margin: float = 0.0) -> np.ndarray:
+    """Whether all corners ``(..., 4, 2)`` lie in [margin, W - margin] x [margin, H - margin]."""
+    corners = np.asarray(corners, dtype=np.float64)
+    lo = margin - 1e-9
+    x, y = corners[..., 0], corners[..., 1]
+    return ((x >= lo) & (x <= size[0] - lo) & (y >= lo) & (y <= size[1] - lo)).all(-1)
+
+
+def segment_point_distance(p0: np.ndarray, p1: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Distance from ``points`` ``(..., 2)`` to the segment p0-p1."""
+    p0, p1, points = (np.asarray(p, dtype=np.float64) for p in (p0, p1, points))
+    d = p1 - p0
+    t = np.clip(((points - p0) @ d) / max(float(d @ d), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(points - (p0 + t[..., None] * d), axis=-1)
+
+
+def corners_of(boxes) -> np.ndarray:
+    """Corners ``(n, 4, 2)`` of a sequence of :class:`~scenarios.scene.Box` (or an ``(n, 5)`` array)."""
+    arr = np.array([b.as_array() if hasattr(b, "as_array") else b for b in boxes], dtype=np.float64).reshape(-1, 5)
+    return box_corners(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4])
+
+
+def car_rect(state: np.ndarray, clearance: float = 0.0, shape: CarShape = CarShape()) -> np.ndarray:
+    """Corners ``(..., 4, 2)`` of the car body at ``state`` grown by ``clearance`` on every side."""
+    c = center_pose(state, shape)
+    return box_corners(c[..., 0], c[..., 1], c[..., 2], shape.length + 2 * clearance, shape.width + 2 * clearance)

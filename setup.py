@@ -1,0 +1,45 @@
+"""polamp: POLAMP (Policy Optimization to Learn Adaptive Motion Primitives) as a Python package."""
+
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+ROOT = Path(__file__).parent
+
+setup(
+    name="polamp",
+    version="0.1.0",
+    description="Learned steering (PPO) plugged into RRT and A* for kinodynamic planning among moving cars",
+    long_description=(ROOT / "README.md").read_text() if (ROOT / "README.md").exists() else "",
+    long_description_content_type="text/markdown",
+    license="MIT",
+    python_requires=">=3.10",
+    packages=find_packages(include=["polamp", "polamp.*", "polamp_env", "polamp_env.*", "planners", "planners.*",
+                                    "agents", "agents.*", "scenarios", "scenarios.*"]),
+    include_package_data=True,
+    package_data={"scenarios": ["data/*.json", "data/*.json.gz", "data/**/*.json", "data/**/*.json.gz"],
+                  "agents": ["checkpoints/*.zip", "checkpoints/*.json", "checkpoints/*.md"]},
+    install_requires=[
+        "numpy>=1.24",
+        "gymnasium>=1.0,<2",
+        "highway-env>=1.10",
+        "pymunk>=7.0,<8",
+        "pygame-ce>=2.4",
+        "numba>=0.59",
+        "shapely>=2.0",
+        "imageio>=2.31",
+        "imageio-ffmpeg>=0.4.9",
+        "matplotlib>=3.7",
+        "tqdm>=4.60",
+        "stable-baselines3>=2.3",
+        "torch>=2.1",
+        "tensorboard>=2.14",
+    ],
+    extras_require={
+        "test": ["pytest>=7", "nbclient>=0.9", "nbformat>=5.9", "ipykernel>=6.20"],
+        "notebooks": ["jupyter>=1.0", "ipykernel>=6.20"],
+        "ray": ["ray[tune]>=2.9"],
+    },
+    entry_points={"console_scripts": ["polamp = polamp.cli:main"]},
+    classifiers=["Programming Language :: Python :: 3", "Topic :: Scientific/Engineering :: Artificial Intelligence"],
+)
