@@ -19,8 +19,7 @@ try:  # Chipmunk's own call, without pymunk's per-call Python wrapping: 2-3x fas
 except ImportError:  # pragma: no cover - a pymunk without the cffi module
     _ffi = _lib = None
 
-_ROBOT = 0b01
-_OBSTACLE = 0b10
+_ROBOT, _STATIC, _NPC = 0b001, 0b010, 0b100
 BORDER_THICKNESS = 5.0  # m, outside the map: deep enough that no step jumps across it
 
 
@@ -37,27 +36,29 @@ class World:
         self.size = (float(size[0]), float(size[1]))
         self.space = pymunk.Space()
         self.boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 5)
-        obstacle_filter = pymunk.ShapeFilter(categories=_OBSTACLE)
+        static_filter = pymunk.ShapeFilter(categories=_STATIC)
         static = self.space.static_body
-        shapes = [self._box_shape(static, b, obstacle_filter) for b in self.boxes]
+        shapes = [self._box_shape(static, b, static_filter) for b in self.boxes]
         if border:
             w, h, t = self.size[0], self.size[1], BORDER_THICKNESS
             for b in ((w / 2, -t / 2, 0, w + 2 * t, t), (w / 2, h + t / 2, 0, w + 2 * t, t),
                       (-t / 2, h / 2, 0, t, h + 2 * t), (w + t / 2, h / 2, 0, t, h + 2 * t)):
-                shapes.append(self._box_shape(static, np.array(b), obstacle_filter))
+                shapes.append(self._box_shape(static, np.array(b), static_filter))
         self.space.add(*shapes)
         self.npc_bodies = []
         for _ in range(n_npcs):
             body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
             shape = pymunk.Poly.create_box(body, npc_size)
-            shape.filter = obstacle_filter
+            shape.filter = pymunk.ShapeFilter(categories=_NPC)
             self.space.add(body, shape)
             self.npc_bodies.append(body)
         self.robot_body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self.robot_shape = pymunk.Poly.create_box(self.robot_body, robot_size)
-        self.robot_shape.filter = pymunk.ShapeFilter(categories=_ROBOT, mask=_OBSTACLE)
+        self._robot_filters = {True: pymunk.ShapeFilter(categories=_ROBOT, mask=_STATIC | _NPC),
+                               False: pymunk.ShapeFilter(categories=_ROBOT, mask=_STATIC)}
+        self.robot_shape.filter = self._robot_filters[True]
         self.space.add(self.robot_body, self.robot_shape)
-        self._ray_filter = pymunk.ShapeFilter(mask=_OBSTACLE)
+        self._ray_filter = pymunk.ShapeFilter(mask=_STATIC | _NPC)
         self._ray_info = _ffi.new("cpSegmentQueryInfo *") if _ffi is not None else None
 
     @staticmethod
@@ -90,8 +91,11 @@ class World:
             body.angle = theta
             self.space.reindex_shapes_for_body(body)
 
-    def robot_collides(self) -> bool:
-        """Whether the robot's body overlaps any box, the border or an NPC car (exact)."""
+    def robot_collides(self, npcs: bool = True) -> bool:
+        """Whether the robot's body overlaps a box, the border or (if ``npcs``) an NPC car; exact."""
+        wanted = self._robot_filters[npcs]
+        if self.robot_shape.filter != wanted:
+            self.robot_shape.filter = wanted
         return len(self.space.shape_query(self.robot_shape)) > 0
 
     def lidar(self, origin: tuple[float, float], angles: np.ndarray, max_range: float,

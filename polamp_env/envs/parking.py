@@ -28,6 +28,7 @@ from scenarios.scene import Box, NPCScript, Scene, Task
 REWARD_TERMS = ("r_goal", "r_col", "r_field", "r_t", "r_backward", "r_vmax", "r_gammamax")
 FEATURES = ("dx", "dy", "dtheta", "dv", "dgamma", "theta", "v", "gamma", "a", "omega")
 POSITION_SCALE = 20.0  # m: goal offsets are divided by this to be O(1)
+OFFSET_BOUND = 50.0  # the space's bound on a scaled goal offset: 1 km, beyond any map here
 
 
 class ConfigError(ValueError):
@@ -150,8 +151,8 @@ class PolampParkingEnv(AbstractEnv):
         if getattr(self, "_spaces_key", None) == key:
             return
         self._spaces_key = key
-        low = np.concatenate([np.zeros(n_beams), [-np.inf, -np.inf, -1, -2, -2, -1, v_min / self.limits.v_max, -1, -1, -1]])
-        high = np.concatenate([np.ones(n_beams), [np.inf, np.inf, 1, 2, 2, 1, 1, 1, 1, 1]])
+        low = np.concatenate([np.zeros(n_beams), [-OFFSET_BOUND, -OFFSET_BOUND, -1, -2, -2, -1, v_min / self.limits.v_max, -1, -1, -1]])
+        high = np.concatenate([np.ones(n_beams), [OFFSET_BOUND, OFFSET_BOUND, 1, 2, 2, 1, 1, 1, 1, 1]])
         self.observation_space = gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
@@ -171,7 +172,8 @@ class PolampParkingEnv(AbstractEnv):
             Box(*row)  # validates sizes and finiteness with a clear message
         return scene, np.concatenate([scene.box_array(), extra])
 
-    def _choose_task(self, scene: Scene, world_check) -> Task:
+    def _choose_task(self, scene: Scene, boxes: np.ndarray) -> Task:
+        """The episode's task: the config's, one of the scene's, or one drawn by the sampler."""
         c = self.config
         extra_npcs = tuple(NPCScript(np.asarray(n["state"]), np.asarray(n["controls"]).reshape(-1, 2))
                            for n in c["npcs"])
@@ -185,35 +187,42 @@ class PolampParkingEnv(AbstractEnv):
                 raise ConfigError(f"task_index {index} out of range: scene {scene.name!r} has {len(scene.tasks)} tasks")
             task = scene.tasks[int(index)]
             return Task(task.start, task.goal, task.npcs + extra_npcs)
-        for _ in range(1000):  # the built-in sampler: the paper's empty-stage tasks
+        world = self._world_for(scene.size, boxes, len(extra_npcs))
+        if extra_npcs:
+            world.place_npcs(Traffic(extra_npcs, 1, self.limits, self.car).centers_at_step(0))
+        for _ in range(1000):  # the built-in sampler: the paper's empty-stage tasks, clear of everything at t = 0
             task = sample_empty_task(self.np_random, size=scene.size)
-            if world_check(task.start) and world_check(task.goal):
+            if self._is_free(world, task.start) and self._is_free(world, task.goal):
                 return Task(task.start, task.goal, extra_npcs)
         raise ConfigError(f"could not sample a collision-free task in 1000 tries on map {scene.size}")
+
+    def _world_for(self, size: tuple[float, float], boxes: np.ndarray, n_npcs: int) -> World:
+        """A pymunk world for these boxes and NPC count, reused across resets while they stay the same."""
+        car = (self.car.length, self.car.width)
+        key = (tuple(size), boxes.tobytes(), n_npcs, car, bool(self.config["border"]))
+        if getattr(self, "_world_key", None) != key:
+            self._world_key = key
+            self._world = World(size, boxes, n_npcs, car, car, self.config["border"])
+        return self._world
+
+    def _is_free(self, world: World, state: np.ndarray, npcs: bool = True) -> bool:
+        world.place_robot(kinematics.center_pose(state, self.car))
+        return not world.robot_collides(npcs)
 
     def _reset(self) -> None:
         c = self.config
         scene, boxes = self._load_scene()
         self.scene_size = scene.size
         period = scene.control_period if c["scene"] is not None else int(c["control_period"])
-        static_world = World(scene.size, boxes, 0, (self.car.length, self.car.width),
-                             (self.car.length, self.car.width), c["border"])
-
-        def free(state: np.ndarray) -> bool:
-            static_world.place_robot(kinematics.center_pose(state, self.car))
-            return not static_world.robot_collides()
-
-        task = self._choose_task(scene, free)
-        self._check_pose(task.start, "start", free)
-        self._check_pose(task.goal, "goal", free)
+        task = self._choose_task(scene, boxes)
         self.task = task
         self.traffic = Traffic(task.npcs, period, self.limits, self.car)
-        if len(self.traffic):
-            self.world = World(scene.size, boxes, len(self.traffic), (self.car.length, self.car.width),
-                               (self.car.length, self.car.width), c["border"])
-            self.world.place_npcs(self.traffic.centers_at_step(0))
-        else:
-            self.world = static_world
+        self.world = self._world_for(scene.size, boxes, len(self.traffic))
+        for state, what in ((task.start, "start"), (task.goal, "goal")):
+            self._check_pose(state, what)
+        self.world.place_npcs(self.traffic.centers_at_step(0))
+        if not self._is_free(self.world, task.start):
+            raise ConfigError(f"the start {np.round(task.start[:3], 3).tolist()} overlaps a moving car at t = 0")
         self.state = np.array(task.start, dtype=np.float64)
         self.state[3] = np.clip(self.state[3], self.limits.v_min, self.limits.v_max)
         self.goal = np.array(task.goal, dtype=np.float64)
@@ -222,17 +231,16 @@ class PolampParkingEnv(AbstractEnv):
         self.steps = 0
         self.time = 0.0
         self.trajectory = [self.state.copy()]
-        self.world.place_robot(kinematics.center_pose(self.state, self.car))
-        if self.world.robot_collides():
-            raise ConfigError(f"the start {self.state[:3].tolist()} overlaps a moving car at t = 0")
+        self.world.place_robot(self._center())
         self._distance = self._goal_distance()
 
-    def _check_pose(self, state: np.ndarray, what: str, free) -> None:
+    def _check_pose(self, state: np.ndarray, what: str) -> None:
+        """A start or goal must keep the whole car inside the map and off every static box."""
         corners = kinematics.footprint(state, self.car)
         w, h = self.scene_size
         if corners.min() < 0 or np.any(corners[:, 0] > w) or np.any(corners[:, 1] > h):
             raise ConfigError(f"the {what} {np.round(state[:3], 3).tolist()} puts the car outside the map [0, {w}] x [0, {h}]")
-        if not free(state):
+        if not self._is_free(self.world, state, npcs=False):
             raise ConfigError(f"the {what} {np.round(state[:3], 3).tolist()} puts the car inside an obstacle")
 
     # ----------------------------------------------------------------- the loop
