@@ -4,7 +4,7 @@ The polamp scene is the issue's: a 100 x 60 m map, 40 static boxes and 10 NPC ca
 random control scripts, render off, random actions, auto-reset. Writes its table into
 BENCHMARKS.md (the section between the markers) and prints it.
 
-    python benchmarks/env_speed.py [--seconds 10]
+    python benchmarks/env_speed.py [--seconds 12] [--rounds 3]
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
 import polamp_env  # noqa: F401  (registers the id)
 from scenarios import kinematics
@@ -62,22 +63,28 @@ def steps_per_second(env: gym.Env, seconds: float, seed: int = 0) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=10.0, help="time per environment")
+    parser.add_argument("--seconds", type=float, default=12.0, help="time per environment, over all rounds")
+    parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
     args = parser.parse_args()
     import highway_env  # noqa: F401  (registers parking-v0)
 
-    polamp = gym.make("polamp-parking-v0", config={"scene": benchmark_scene(), "max_steps": 300})
-    peer = gym.make("parking-v0")
-    rows = [("polamp-parking-v0 (100x60 m, 40 boxes, 10 NPCs, 39-beam lidar)", steps_per_second(polamp, args.seconds)),
-            ("highway-env parking-v0 (default config)", steps_per_second(peer, args.seconds))]
+    envs = {"polamp-parking-v0 (100x60 m, 40 boxes, 10 NPCs, 39-beam lidar)":
+            gym.make("polamp-parking-v0", config={"scene": benchmark_scene(), "max_steps": 300}),
+            "highway-env parking-v0 (default config)": gym.make("parking-v0")}
+    # alternate short rounds so that a noisy neighbour slows both alike; report the median
+    rounds = {name: [] for name in envs}
+    for r in tqdm(range(args.rounds), desc="rounds"):
+        for name, env in envs.items():
+            rounds[name].append(steps_per_second(env, args.seconds / args.rounds, seed=r))
+    rows = [(name, float(np.median(v))) for name, v in rounds.items()]
     ratio = rows[0][1] / rows[1][1]
     lines = ["| environment | steps/s |", "|---|---:|"] + [f"| {name} | {sps:,.0f} |" for name, sps in rows]
     lines.append(f"| ratio polamp / parking-v0 | {ratio:.1f}x (target >= 40x) |")
     table = "\n".join(lines)
     print(table)
-    section = (f"## Environment speed (`python benchmarks/env_speed.py --seconds {args.seconds:g}`)\n\n"
-               f"Random actions, render off, one process; {platform.processor() or platform.machine()}, "
+    section = (f"## Environment speed (`python benchmarks/env_speed.py --seconds {args.seconds:g} --rounds {args.rounds}`)\n\n"
+               f"Random actions, render off, one process, median of {args.rounds} alternating rounds; {platform.processor() or platform.machine()}, "
                f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}.\n\n{table}\n")
     write_section(args.out, "env_speed", section)
 

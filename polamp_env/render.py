@@ -27,17 +27,18 @@ GOAL_ARROW = (0, 200, 220)
 BEAM = (255, 160, 40)
 TRACE = (60, 140, 60)
 TEXT = (20, 20, 20)
+EDGE = (60, 60, 60)
 
 
 class Canvas:
     """Draws scene objects given in metres onto a surface; y points up as in the map."""
 
     def __init__(self, size_m: tuple[float, float], screen: tuple[int, int], scaling: float | None = None,
-                 margin_px: int = 10) -> None:
+                 margin_px: int = 10, top_px: int = 28) -> None:
         self.surface = pygame.Surface(screen)
         w, h = screen
-        self.scale = scaling or min((w - 2 * margin_px) / size_m[0], (h - 2 * margin_px) / size_m[1])
-        self.origin = ((w - self.scale * size_m[0]) / 2, (h + self.scale * size_m[1]) / 2)
+        self.scale = scaling or min((w - 2 * margin_px) / size_m[0], (h - margin_px - top_px) / size_m[1])
+        self.origin = ((w - self.scale * size_m[0]) / 2, top_px + (h - top_px - margin_px + self.scale * size_m[1]) / 2)
         self.size_m = size_m
 
     def px(self, x: float, y: float) -> tuple[float, float]:
@@ -65,6 +66,7 @@ class Canvas:
         self.surface.fill(BACKGROUND)
         w, h = self.size_m
         self.polygon(np.array([[0, 0], [w, 0], [w, h], [0, h]]), GROUND)
+        self.polygon(np.array([[0, 0], [w, 0], [w, h], [0, h]]), EDGE, 2)
         for x, y, theta, length, width in boxes:
             self.polygon(kinematics.box_corners(x, y, theta, length, width), BOX)
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import gymnasium as gym
 import imageio.v2 as imageio
 import numpy as np
+from tqdm.auto import tqdm
 
 
 def save_video(frames: Sequence[np.ndarray], path: str | Path, fps: float = 10.0) -> Path:
@@ -30,7 +31,7 @@ def save_video(frames: Sequence[np.ndarray], path: str | Path, fps: float = 10.0
 
 
 def record_episode(env: gym.Env, path: str | Path, policy: Callable[[np.ndarray], np.ndarray] | None = None,
-                   seed: int | None = None, max_steps: int | None = None) -> dict:
+                   seed: int | None = None, max_steps: int | None = None, progress: bool = False) -> dict:
     """Drive one episode (random actions when ``policy`` is None), save it as a video.
 
     ``env`` must have ``render_mode="rgb_array"``. Returns the episode's summary.
@@ -41,14 +42,17 @@ def record_episode(env: gym.Env, path: str | Path, policy: Callable[[np.ndarray]
     env.action_space.seed(seed)
     frames = [env.render()]
     total, steps = 0.0, 0
+    bar = tqdm(total=max_steps or env.unwrapped.config["max_steps"], desc="episode", unit="step", disable=not progress)
     while True:
         action = env.action_space.sample() if policy is None else policy(obs)
         obs, reward, terminated, truncated, info = env.step(action)
         frames.append(env.render())
         total += reward
         steps += 1
+        bar.update()
         if terminated or truncated or (max_steps is not None and steps >= max_steps):
             break
+    bar.close()
     fps = env.metadata.get("render_fps", 10)
     save_video(frames, path, fps=fps)
     return {"path": str(path), "steps": steps, "return": total, "is_success": bool(info["is_success"]),
