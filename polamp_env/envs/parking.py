@@ -16,23 +16,17 @@ import gymnasium as gym
 import numpy as np
 from highway_env.envs.common.abstract import AbstractEnv
 
-import scenarios
 from polamp_env import dynamics
+from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
 from polamp_env.world import World
 from scenarios import kinematics
-from scenarios.generators import sample_empty_task
 from scenarios.kinematics import CarShape, VehicleLimits
-from scenarios.scene import Box, NPCScript, Scene, Task
 
 REWARD_TERMS = ("r_goal", "r_col", "r_field", "r_t", "r_backward", "r_vmax", "r_gammamax")
 FEATURES = ("dx", "dy", "dtheta", "dv", "dgamma", "theta", "v", "gamma", "a", "omega")
 POSITION_SCALE = 20.0  # m: goal offsets are divided by this to be O(1)
 OFFSET_BOUND = 50.0  # the space's bound on a scaled goal offset: 1 km, beyond any map here
-
-
-class ConfigError(ValueError):
-    """A configuration value the environment cannot use."""
 
 
 def _wrap(angle: float) -> float:
@@ -69,13 +63,14 @@ class PolampParkingEnv(AbstractEnv):
     def default_config(cls) -> dict:
         return {
             # the scene: a shipped scene name, a Scene, or None for the built-in task sampler
-            "scene": None,
-            "task_index": None,        # a task of the scene; None draws one at every reset
+            "scene": None,             # or a list of them: tasks are drawn from all
+            "task_index": None,        # a task of the scene(s); None draws one at every reset
             "map_size": [40.0, 40.0],  # m, used when scene is None
             "obstacles": [],           # extra static boxes: [x, y, theta, length, width]
             "start": None,             # explicit task: rear-axle states (x, y, theta, v, gamma)
             "goal": None,
             "npcs": [],                # extra NPCs: {"state": [5 numbers], "controls": [[a, omega], ...]}
+            "npc_count": 0,            # random NPC cars with generated scripts, added at every reset
             "control_period": 10,      # NPC script rows last this many steps
             "border": True,            # the map's edge is a wall
             # the car (the authors' values) and its limits (paper)
@@ -122,13 +117,15 @@ class PolampParkingEnv(AbstractEnv):
             raise ConfigError(f"lidar needs range > 0 and beams >= 1, got {c['lidar']}")
         if len(c["reward_weights"]) != len(REWARD_TERMS):
             raise ConfigError(f"reward_weights needs {len(REWARD_TERMS)} numbers {REWARD_TERMS}")
-        if c["scene"] is None:
+        if c["scene"] is None or (isinstance(c["scene"], list) and None in c["scene"]):
             size = np.asarray(c["map_size"], dtype=float)
             if size.shape != (2,) or not np.all(size > 0):
                 raise ConfigError(f"map_size must be two positive numbers, got {c['map_size']!r}")
         for key in ("max_steps", "control_period"):
             if int(c[key]) < 1:
                 raise ConfigError(f"{key} must be >= 1, got {c[key]!r}")
+        if int(c["npc_count"]) < 0:
+            raise ConfigError(f"npc_count must be >= 0, got {c['npc_count']!r}")
         tol = c["goal_tolerance"]
         if not (tol["distance"] > 0 and tol["heading"] > 0) or (tol["speed"] is not None and not tol["speed"] >= 0):
             raise ConfigError(f"goal_tolerance values must be positive, got {tol}")
@@ -157,44 +154,13 @@ class PolampParkingEnv(AbstractEnv):
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
     # ----------------------------------------------------------------- the scene
-    def _load_scene(self) -> tuple[Scene, np.ndarray]:
-        """The scene in force and its static boxes ``(n, 5)`` (scene boxes + config obstacles)."""
-        c = self.config
-        scene = c["scene"]
-        if scene is None:
-            scene = Scene("custom", tuple(c["map_size"]))
-        elif isinstance(scene, str):
-            scene = scenarios.load(scene)
-        elif not isinstance(scene, Scene):
-            raise ConfigError(f"scene must be a scene name, a Scene or None, got {type(scene).__name__}")
-        extra = np.asarray(c["obstacles"], dtype=np.float64).reshape(-1, 5) if len(c["obstacles"]) else np.zeros((0, 5))
-        for row in extra:
-            Box(*row)  # validates sizes and finiteness with a clear message
-        return scene, np.concatenate([scene.box_array(), extra])
-
-    def _choose_task(self, scene: Scene, boxes: np.ndarray) -> Task:
-        """The episode's task: the config's, one of the scene's, or one drawn by the sampler."""
-        c = self.config
-        extra_npcs = tuple(NPCScript(np.asarray(n["state"]), np.asarray(n["controls"]).reshape(-1, 2))
-                           for n in c["npcs"])
-        if c["start"] is not None:
-            return Task(c["start"], c["goal"], extra_npcs)
-        if scene.tasks:
-            index = c["task_index"]
-            if index is None:
-                index = int(self.np_random.integers(len(scene.tasks)))
-            elif not 0 <= int(index) < len(scene.tasks):
-                raise ConfigError(f"task_index {index} out of range: scene {scene.name!r} has {len(scene.tasks)} tasks")
-            task = scene.tasks[int(index)]
-            return Task(task.start, task.goal, task.npcs + extra_npcs)
-        world = self._world_for(scene.size, boxes, len(extra_npcs))
-        if extra_npcs:
-            world.place_npcs(Traffic(extra_npcs, 1, self.limits, self.car).centers_at_step(0))
-        for _ in range(1000):  # the built-in sampler: the paper's empty-stage tasks, clear of everything at t = 0
-            task = sample_empty_task(self.np_random, size=scene.size)
-            if self._is_free(world, task.start) and self._is_free(world, task.goal):
-                return Task(task.start, task.goal, extra_npcs)
-        raise ConfigError(f"could not sample a collision-free task in 1000 tries on map {scene.size}")
+    @property
+    def task_source(self) -> TaskSource:
+        """The scenes and task rule of the current config (resolved once per configuration)."""
+        if getattr(self, "_task_source_config", None) is not self.config:
+            self._task_source = TaskSource.from_config(self.config)
+            self._task_source_config = self.config
+        return self._task_source
 
     def _world_for(self, size: tuple[float, float], boxes: np.ndarray, n_npcs: int) -> World:
         """A pymunk world for these boxes and NPC count, reused across resets while they stay the same."""
@@ -210,13 +176,20 @@ class PolampParkingEnv(AbstractEnv):
         return not world.robot_collides(npcs)
 
     def _reset(self) -> None:
-        c = self.config
-        scene, boxes = self._load_scene()
+        source = self.task_source
+        extra = len(source.extra_npcs)
+
+        def free(scene: int, state: np.ndarray) -> bool:  # for sampled tasks: clear of everything at t = 0
+            world = self._world_for(source.scenes[scene].size, source.boxes[scene], extra)
+            if extra:
+                world.place_npcs(Traffic(source.extra_npcs, 1, self.limits, self.car).centers_at_step(0))
+            return self._is_free(world, state)
+
+        scene_index, task = source.draw(self.np_random, free)
+        scene, boxes = source.scenes[scene_index], source.boxes[scene_index]
         self.scene_size = scene.size
-        period = scene.control_period if c["scene"] is not None else int(c["control_period"])
-        task = self._choose_task(scene, boxes)
         self.task = task
-        self.traffic = Traffic(task.npcs, period, self.limits, self.car)
+        self.traffic = Traffic(task.npcs, source.control_period, self.limits, self.car)
         self.world = self._world_for(scene.size, boxes, len(self.traffic))
         for state, what in ((task.start, "start"), (task.goal, "goal")):
             self._check_pose(state, what)

@@ -1,0 +1,104 @@
+"""Where an episode's task comes from, resolved once from the env config.
+
+Both simulators, the pymunk env and the batched twin, draw their tasks here, so the same
+config means the same task distribution in both. In order of precedence: an explicit
+``start``/``goal``; the tasks of the ``scene`` (a shipped name, a ``Scene``, or a list of
+them: the curriculum trains on several fragments at once); the paper's empty-stage sampler
+on ``map_size``. ``obstacles`` and ``npcs`` add to any of them; ``npc_count`` adds random
+NPC cars with generated scripts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+import scenarios
+from scenarios.generators import place_npcs, sample_empty_task
+from scenarios.scene import Box, NPCScript, Scene, Task
+
+
+class ConfigError(ValueError):
+    """A configuration value the environment cannot use."""
+
+
+@dataclass(frozen=True, eq=False)
+class TaskSource:
+    """The scenes in force (each with its static boxes) and how tasks are drawn from them."""
+
+    scenes: tuple[Scene, ...]
+    boxes: tuple[np.ndarray, ...]       # per scene: (n, 5) scene boxes + config obstacles
+    tasks: tuple[tuple[int, int], ...]  # (scene, task) pairs of every scene task, flattened
+    explicit: Task | None
+    task_index: int | None
+    extra_npcs: tuple[NPCScript, ...]
+    npc_count: int
+    control_period: int
+
+    @classmethod
+    def from_config(cls, c: dict) -> TaskSource:
+        spec = c["scene"]
+        specs = spec if isinstance(spec, (list, tuple)) else [spec]
+        scenes = []
+        for s in specs:
+            if s is None:
+                scenes.append(Scene("custom", tuple(c["map_size"]), control_period=int(c["control_period"])))
+            elif isinstance(s, str):
+                scenes.append(scenarios.load(s))
+            elif isinstance(s, Scene):
+                scenes.append(s)
+            else:
+                raise ConfigError(f"scene must be a scene name, a Scene, a list of them or None, got {type(s).__name__}")
+        if not scenes:
+            raise ConfigError("scene is an empty list")
+        extra = np.asarray(c["obstacles"], dtype=np.float64).reshape(-1, 5) if len(c["obstacles"]) else np.zeros((0, 5))
+        for row in extra:
+            Box(*row)  # validates sizes and finiteness with a clear message
+        boxes = tuple(np.concatenate([s.box_array(), extra]) for s in scenes)
+        tasks = tuple((i, j) for i, s in enumerate(scenes) for j in range(len(s.tasks)))
+        extra_npcs = tuple(NPCScript(np.asarray(n["state"]), np.asarray(n["controls"]).reshape(-1, 2))
+                           for n in c["npcs"])
+        explicit = Task(c["start"], c["goal"], extra_npcs) if c["start"] is not None else None
+        index = c["task_index"]
+        if index is not None and not 0 <= int(index) < len(tasks):
+            raise ConfigError(f"task_index {index} out of range: the scene(s) hold {len(tasks)} tasks")
+        periods = {s.control_period for s in scenes}
+        if len(periods) > 1:
+            raise ConfigError(f"the scenes given disagree on control_period: {sorted(periods)}")
+        period = periods.pop()
+        return cls(tuple(scenes), boxes, tasks, explicit, None if index is None else int(index), extra_npcs,
+                   int(c["npc_count"]), period)
+
+    @property
+    def max_npcs(self) -> int:
+        """The most NPC cars any drawn task can have (sizes the batched env's arrays)."""
+        most = max((len(self.scenes[i].tasks[j].npcs) for i, j in self.tasks), default=0)
+        return (0 if self.explicit is not None else most) + len(self.extra_npcs) + self.npc_count
+
+    def draw(self, rng: np.random.Generator, is_free: Callable[[int, np.ndarray], bool]) -> tuple[int, Task]:
+        """A scene index and a task; ``is_free(scene, state)`` vets sampled starts and goals."""
+        if self.explicit is not None:
+            scene, task = 0, self.explicit
+        elif self.tasks:
+            i = self.task_index if self.task_index is not None else int(rng.integers(len(self.tasks)))
+            scene, j = self.tasks[i]
+            t = self.scenes[scene].tasks[j]
+            task = Task(t.start, t.goal, t.npcs + self.extra_npcs)
+        else:
+            scene = int(rng.integers(len(self.scenes)))
+            for _ in range(1000):  # the built-in sampler: the paper's empty-stage tasks
+                t = sample_empty_task(rng, size=self.scenes[scene].size)
+                if is_free(scene, t.start) and is_free(scene, t.goal):
+                    break
+            else:
+                raise ConfigError(f"could not sample a collision-free task in 1000 tries on map {self.scenes[scene].size}")
+            task = Task(t.start, t.goal, self.extra_npcs)
+        if self.npc_count:
+            s = self.scenes[scene]
+            boxes = tuple(Box(*b) for b in self.boxes[scene])
+            npcs, _ = place_npcs(rng, self.npc_count, s.size, boxes, [task.start, task.goal],
+                                 control_period=self.control_period)
+            task = Task(task.start, task.goal, task.npcs + tuple(npcs))
+        return scene, task
