@@ -10,41 +10,23 @@ world and an offscreen pygame renderer.
 
 from __future__ import annotations
 
-import copy
 import math
+
 import gymnasium as gym
 import numpy as np
 from highway_env.envs.common.abstract import AbstractEnv
 
+from polamp_env import config as config_module
 from polamp_env import dynamics
+from polamp_env.config import POSITION_SCALE, REWARD_TERMS
 from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
 from polamp_env.world import World
 from scenarios import kinematics
-from scenarios.kinematics import CarShape, VehicleLimits
-
-REWARD_TERMS = ("r_goal", "r_col", "r_field", "r_t", "r_backward", "r_vmax", "r_gammamax")
-FEATURES = ("dx", "dy", "dtheta", "dv", "dgamma", "theta", "v", "gamma", "a", "omega")
-POSITION_SCALE = 20.0  # m: goal offsets are divided by this to be O(1)
-OFFSET_BOUND = 50.0  # the space's bound on a scaled goal offset: 1 km, beyond any map here
-
 
 def _wrap(angle: float) -> float:
     """A scalar angle wrapped into [-pi, pi) (the same rule as kinematics.wrap_angle)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def _merge(base: dict, update: dict, path: str = "") -> dict:
-    """``base`` updated by ``update`` recursively; unknown keys are an error, not ignored."""
-    for key, value in update.items():
-        if key not in base:
-            known = ", ".join(sorted(base))
-            raise ConfigError(f"unknown config key {path + key!r}; known keys: {known}")
-        if isinstance(base[key], dict) and isinstance(value, dict):
-            _merge(base[key], value, path + key + ".")
-        else:
-            base[key] = value
-    return base
 
 
 class PolampParkingEnv(AbstractEnv):
@@ -61,35 +43,7 @@ class PolampParkingEnv(AbstractEnv):
 
     @classmethod
     def default_config(cls) -> dict:
-        return {
-            # the scene: a shipped scene name, a Scene, or None for the built-in task sampler
-            "scene": None,             # or a list of them: tasks are drawn from all
-            "task_index": None,        # a task of the scene(s); None draws one at every reset
-            "map_size": [40.0, 40.0],  # m, used when scene is None
-            "obstacles": [],           # extra static boxes: [x, y, theta, length, width]
-            "start": None,             # explicit task: rear-axle states (x, y, theta, v, gamma)
-            "goal": None,
-            "npcs": [],                # extra NPCs: {"state": [5 numbers], "controls": [[a, omega], ...]}
-            "npc_count": 0,            # random NPC cars with generated scripts, added at every reset
-            "control_period": 10,      # NPC script rows last this many steps
-            "border": True,            # the map's edge is a wall
-            # the car (the authors' values) and its limits (paper)
-            "vehicle": {"length": 3.8, "width": 2.0, "wheelbase": 2.5, "rear_overhang": 0.65},
-            "limits": {"a_max": 5.0, "omega_max": math.pi / 12, "v_max": 4.0,
-                       "gamma_max": math.pi / 6, "dt": 0.1},
-            "reverse": False,          # allow v < 0 (then r_backward matters)
-            "reverse_speed": 2.0,      # m/s, the largest speed backwards when reverse is on
-            "lidar": {"beams": 39, "range": 20.0},
-            "reward_weights": [20.0, 8.0, 1.0, 0.1, 0.3, 0.5, 0.5],
-            "goal_tolerance": {"distance": 0.3, "heading": math.pi / 18, "speed": None},
-            "max_steps": 300,          # truncation
-            # rendering, named as in highway-env
-            "screen_width": 640,
-            "screen_height": 640,
-            "scaling": None,           # px per m; None fits the map to the screen
-            "show_lidar": True,
-            "show_trajectories": True,
-        }
+        return config_module.default_config()
 
     def __init__(self, config: dict | None = None, render_mode: str | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -101,57 +55,18 @@ class PolampParkingEnv(AbstractEnv):
         """Merge ``config`` into the current configuration, checking every value."""
         if not config:
             return
-        merged = _merge(copy.deepcopy(self.config), copy.deepcopy(dict(config)))
-        self._check_config(merged)
-        self.config = merged
-
-    @staticmethod
-    def _check_config(c: dict) -> None:
-        for key in ("length", "width", "wheelbase"):
-            if not c["vehicle"][key] > 0:
-                raise ConfigError(f"vehicle.{key} must be positive, got {c['vehicle'][key]!r}")
-        for key, value in c["limits"].items():
-            if not value > 0:
-                raise ConfigError(f"limits.{key} must be positive, got {value!r}")
-        if not c["lidar"]["range"] > 0 or int(c["lidar"]["beams"]) < 1:
-            raise ConfigError(f"lidar needs range > 0 and beams >= 1, got {c['lidar']}")
-        if len(c["reward_weights"]) != len(REWARD_TERMS):
-            raise ConfigError(f"reward_weights needs {len(REWARD_TERMS)} numbers {REWARD_TERMS}")
-        if c["scene"] is None or (isinstance(c["scene"], list) and None in c["scene"]):
-            size = np.asarray(c["map_size"], dtype=float)
-            if size.shape != (2,) or not np.all(size > 0):
-                raise ConfigError(f"map_size must be two positive numbers, got {c['map_size']!r}")
-        for key in ("max_steps", "control_period"):
-            if int(c[key]) < 1:
-                raise ConfigError(f"{key} must be >= 1, got {c[key]!r}")
-        if int(c["npc_count"]) < 0:
-            raise ConfigError(f"npc_count must be >= 0, got {c['npc_count']!r}")
-        tol = c["goal_tolerance"]
-        if not (tol["distance"] > 0 and tol["heading"] > 0) or (tol["speed"] is not None and not tol["speed"] >= 0):
-            raise ConfigError(f"goal_tolerance values must be positive, got {tol}")
-        if c["reverse"] and not c["reverse_speed"] > 0:
-            raise ConfigError(f"reverse_speed must be positive, got {c['reverse_speed']!r}")
-        if (c["start"] is None) != (c["goal"] is None):
-            raise ConfigError("give both start and goal, or neither")
+        self.config = config_module.resolve(self.config, config)
 
     def define_spaces(self) -> None:
         """The car, its limits, and the spaces; the spaces are rebuilt only when they change."""
         c = self.config
-        self.car = CarShape(**c["vehicle"])
-        v_min = -c["reverse_speed"] if c["reverse"] else 0.0
-        self.limits = VehicleLimits(v_min=v_min, **c["limits"])
+        self.car, self.limits = config_module.vehicle_model(c)
         self._params = dynamics.params(self.limits, self.car)
-        beam_angles = 2.0 * np.pi * np.arange(int(c["lidar"]["beams"])) / int(c["lidar"]["beams"])
-        self._beam_angles = beam_angles
-        n_beams = int(c["lidar"]["beams"])
-        key = (n_beams, v_min / self.limits.v_max)
-        if getattr(self, "_spaces_key", None) == key:
-            return
-        self._spaces_key = key
-        low = np.concatenate([np.zeros(n_beams), [-OFFSET_BOUND, -OFFSET_BOUND, -1, -2, -2, -1, v_min / self.limits.v_max, -1, -1, -1]])
-        high = np.concatenate([np.ones(n_beams), [OFFSET_BOUND, OFFSET_BOUND, 1, 2, 2, 1, 1, 1, 1, 1]])
-        self.observation_space = gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self._beam_angles = config_module.beam_offsets(c)
+        key = (len(self._beam_angles), self.limits.v_min / self.limits.v_max)
+        if getattr(self, "_spaces_key", None) != key:
+            self._spaces_key = key
+            self.observation_space, self.action_space = config_module.spaces(c)
 
     # ----------------------------------------------------------------- the scene
     @property
