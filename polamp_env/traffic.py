@@ -75,6 +75,11 @@ class Traffic:
             frac * self.limits.dt, self.shape.wheelbase)
         return out
 
+    def centers_until(self, k: int) -> np.ndarray:
+        """Body-centre poses ``(n, k + 1, 3)`` of every NPC over steps 0..k (the batched env's table)."""
+        self.states_at_step(k)
+        return self._centers[:k + 1].transpose(1, 0, 2)
+
     def centers_at_step(self, k: int) -> np.ndarray:
         """Body-centre poses ``(n, 3)`` after ``k`` steps (what the world and the renderer place)."""
         self.states_at_step(k)
