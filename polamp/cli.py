@@ -1,6 +1,8 @@
 """``polamp``: one console command with sub-commands.
 
     polamp video [--out episode.mp4] [--seed 0] [--scene NAME] [--steps 300]
+    polamp train [--run runs/polamp] [--stages empty,static,dynamic] ...
+    polamp evaluate [--checkpoint X.zip] [--tasks fragment0-val,...] [--json out.json]
 """
 
 from __future__ import annotations
@@ -27,6 +29,35 @@ def _video(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from agents.train import TrainSettings, train
+
+    settings = TrainSettings(n_envs=args.envs, eval_every=args.eval_every, stage_budget=args.stage_budget,
+                             seed=args.seed, stages=tuple(args.stages.split(",")), curriculum=not args.no_curriculum)
+    state = train(args.run, settings)
+    print(json.dumps(state["stages"], indent=2))
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    import math
+
+    import polamp_env.config as env_config
+    from agents.evaluate import evaluate, sb3_policy
+    from agents.policy import load_policy
+
+    config = env_config.default_config()
+    observation_space, action_space = env_config.spaces(config)
+    model = load_policy(args.checkpoint, observation_space, action_space)
+    tolerance = {"distance": args.distance, "heading": math.radians(args.heading)}
+    result = evaluate(sb3_policy(model), args.tasks, {"max_steps": args.steps, "goal_tolerance": tolerance})
+    print(result.table())
+    if args.json:
+        Path(args.json).write_text(result.to_json() + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="polamp", description="POLAMP: learned steering for kinodynamic planning")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -36,6 +67,26 @@ def main(argv: list[str] | None = None) -> int:
     video.add_argument("--scene", default=None, help="a shipped scene name (default: the empty 40 x 40 m task sampler)")
     video.add_argument("--steps", type=int, default=300, help="episode step limit")
     video.set_defaults(run=_video)
+
+    train = sub.add_parser("train", help="curriculum-train the PPO steering policy (rerun to resume)")
+    train.add_argument("--run", type=Path, default=Path("runs/polamp"), help="run folder (checkpoints, logs)")
+    train.add_argument("--stages", default="empty,static,dynamic")
+    train.add_argument("--envs", type=int, default=128)
+    train.add_argument("--eval-every", type=int, default=500_000)
+    train.add_argument("--stage-budget", type=int, default=30_000_000)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--no-curriculum", action="store_true", help="train on the last stage only, from scratch")
+    train.set_defaults(run=_train)
+
+    ev = sub.add_parser("evaluate", help="success, collision and time to goal of a checkpoint on a task set")
+    ev.add_argument("--checkpoint", type=Path, default=None, help="SB3 .zip (default: the shipped policy)")
+    ev.add_argument("--tasks", default=",".join(f"fragment{k}-val" for k in range(12)),
+                    help="scene names, comma separated (default: the 12 static validation sets)")
+    ev.add_argument("--distance", type=float, default=0.3, help="goal tolerance, m")
+    ev.add_argument("--heading", type=float, default=10.0, help="goal tolerance, degrees")
+    ev.add_argument("--steps", type=int, default=300, help="episode step limit")
+    ev.add_argument("--json", type=Path, default=None, help="also write the result as JSON")
+    ev.set_defaults(run=_evaluate)
     args = parser.parse_args(argv)
     return args.run(args)
 

@@ -1,7 +1,8 @@
 """polamp_env: the POLAMP parking-lot simulator as a gymnasium / highway-env scenario.
 
 ``import polamp_env`` registers ``polamp-parking-v0``; ``gymnasium.make("polamp_env:polamp-parking-v0")``
-works without the import.
+works without the import. ``gymnasium.make_vec("polamp-parking-v0", num_envs=N)`` gives the
+batched numba twin (``polamp_env.batched``); ``polamp_env.sb3.PolampVecEnv`` hands it to SB3.
 """
 
 from gymnasium.envs.registration import register, registry
@@ -9,6 +10,7 @@ from gymnasium.envs.registration import register, registry
 ENV_ID = "polamp-parking-v0"
 
 if ENV_ID not in registry:  # a second import (or a reload) must not register it twice
-    register(id=ENV_ID, entry_point="polamp_env.envs.parking:PolampParkingEnv")
+    register(id=ENV_ID, entry_point="polamp_env.envs.parking:PolampParkingEnv",
+             vector_entry_point="polamp_env.batched:BatchedParkingEnv")
 
 __all__ = ["ENV_ID"]

@@ -23,7 +23,6 @@ from polamp_env import dynamics
 from polamp_env.config import POSITION_SCALE, REWARD_TERMS
 from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
-from scenarios import kinematics
 
 N_FEATURES = 10
 # a rectangle for the kernels: centre x, y, cos, sin of its heading, half length, half width, radius
@@ -186,13 +185,13 @@ def _observe(state, goal, start_heading, control, car, static, lo, hi, npc_poses
     obs[nb + 9] = control[1] / p[1]
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True)
 def _step_all(actions, state, goal, start_heading, control, steps, distance, scene_of, box_lo, box_hi, sizes,
               static, npc_tab, npc_count, geometry, border, offsets, max_range, p, tolerance, weights, max_steps,
               obs, reward, terminated, truncated, success, collided, terms):
     """One step of every env (see PolampParkingEnv.step for the meaning of each line)."""
     offset, hl, hw = geometry[0], geometry[1], geometry[2]
-    for i in numba.prange(state.shape[0]):
+    for i in range(state.shape[0]):  # serial: a parallel loop stalls whenever the learner holds a core
         a = min(max(actions[i, 0], -1.0), 1.0) * p[0]
         w = min(max(actions[i, 1], -1.0), 1.0) * p[1]
         control[i, 0], control[i, 1] = a, w
@@ -285,39 +284,46 @@ class BatchedParkingEnv(VectorEnv):
         self._terms = np.zeros((n, len(REWARD_TERMS)))
         self._rngs = [np.random.default_rng(i) for i in range(n)]
         self._car_buf = np.empty(RECT)
+        self._no_npcs = np.zeros((0, 3))
+        self._extra_npc_poses = None
+        if self.source.extra_npcs:
+            self._extra_npc_poses = Traffic(self.source.extra_npcs, 1, self.limits, self.car).centers_at_step(0).copy()
 
     # ------------------------------------------------------------------ resets
     def _is_free(self, scene: int, state: np.ndarray, npc_poses: np.ndarray | None = None) -> bool:
-        _car_rect(np.asarray(state, dtype=np.float64), self._geometry[0], self._geometry[1], self._geometry[2],
-                  self._car_buf)
-        poses = np.zeros((0, 3)) if npc_poses is None else npc_poses
+        return self._pose_problem(scene, state, npc_poses) is None
+
+    def _pose_problem(self, scene: int, state: np.ndarray, npc_poses: np.ndarray | None = None) -> str | None:
+        """What is wrong with the car at ``state`` (outside the map, in an obstacle), or None."""
+        car, (offset, hl, hw) = self._car_buf, self._geometry
+        _car_rect(np.asarray(state, dtype=np.float64), offset, hl, hw, car)
         w, h = self._sizes[scene]
-        return not _collides(self._car_buf, self._static, self._box_lo[scene], self._box_hi[scene], poses,
-                             len(poses), self._geometry[1], self._geometry[2], w, h, self._border, len(poses) > 0)
+        if _outside(car, w, h):
+            return f"outside the map [0, {w:g}] x [0, {h:g}]"
+        poses = self._no_npcs if npc_poses is None else npc_poses
+        if _collides(car, self._static, self._box_lo[scene], self._box_hi[scene], poses, len(poses), hl, hw,
+                     w, h, False, len(poses) > 0):
+            return "inside an obstacle" if npc_poses is None else "on a moving car at t = 0"
+        return None
 
     def reset_one(self, i: int, task=None, scene: int = 0) -> None:
         """Put env ``i`` on a new task: drawn from the task source, or the ``task`` given."""
         source = self.source
         if task is None:
-            extra = None
-            if source.extra_npcs:
-                extra = Traffic(source.extra_npcs, 1, self.limits, self.car).centers_at_step(0)
-            scene, task = source.draw(self._rngs[i], lambda s, st: self._is_free(s, st, extra))
-        w, h = self._sizes[scene]
+            scene, task = source.draw(self._rngs[i], lambda s, st: self._is_free(s, st, self._extra_npc_poses))
         for st, what in ((task.start, "start"), (task.goal, "goal")):
-            corners = kinematics.footprint(st, self.car)
-            if corners.min() < 0 or np.any(corners[:, 0] > w) or np.any(corners[:, 1] > h):
-                raise ConfigError(f"the {what} {np.round(st[:3], 3).tolist()} puts the car outside the map [0, {w}] x [0, {h}]")
-            if not self._is_free(scene, st):
-                raise ConfigError(f"the {what} {np.round(st[:3], 3).tolist()} puts the car inside an obstacle")
+            problem = self._pose_problem(scene, st)
+            if problem:
+                raise ConfigError(f"the {what} {np.round(st[:3], 3).tolist()} puts the car {problem}")
         n_npcs = len(task.npcs)
         if n_npcs > self.npc_tab.shape[1]:
             raise ConfigError(f"a task has {n_npcs} NPCs, more than the {self.npc_tab.shape[1]} the env was sized for")
         if n_npcs:
             traffic = Traffic(task.npcs, self._period, self.limits, self.car)
             self.npc_tab[i, :n_npcs] = traffic.centers_until(self._max_steps)
-            if not self._is_free(scene, task.start, self.npc_tab[i, :n_npcs, 0]):
-                raise ConfigError(f"the start {np.round(task.start[:3], 3).tolist()} overlaps a moving car at t = 0")
+            problem = self._pose_problem(scene, task.start, self.npc_tab[i, :n_npcs, 0])
+            if problem:
+                raise ConfigError(f"the start {np.round(task.start[:3], 3).tolist()} puts the car {problem}")
         self.npc_count[i] = n_npcs
         self.scene_of[i] = scene
         self.state[i] = task.start
@@ -378,6 +384,13 @@ class BatchedParkingEnv(VectorEnv):
                 self.reset_one(int(i))
             infos["final_obs"], infos["_final_obs"] = final, mask
         return self._obs.copy(), self._reward.copy(), self._terminated.copy(), self._truncated.copy(), infos
+
+    def set_goal_tolerance(self, distance: float, heading: float) -> None:
+        """Change the success tolerance of every env (the tolerance curriculum of training)."""
+        if not (distance > 0 and heading > 0):
+            raise ValueError(f"goal tolerance must be positive, got {distance}, {heading}")
+        self._tolerance[0], self._tolerance[1] = distance, heading
+        self.config["goal_tolerance"].update(distance=distance, heading=heading)
 
     def close_extras(self, **kwargs) -> None:
         pass

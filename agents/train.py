@@ -1,0 +1,199 @@
+"""Curriculum training of the steering policy with SB3 PPO (paper: "Curriculum policy learning").
+
+Three stages, each on the batched env: empty 40 x 40 m maps -> the 12 static fragments of
+Map1 -> the same fragments with one adversarial NPC. Inside a stage the goal tolerance
+tightens in steps (1.0 m / 20 deg -> 0.6 m / 15 deg -> the paper's 0.3 m / 10 deg), each
+step taken at 80 % validation success (DESIGN.md: this made the empty stage learnable in
+minutes); a stage ends when validation success at the paper's tolerance reaches its
+target, and the weights carry over to the next stage.
+
+A run lives in one folder: ``latest.zip`` (model and optimiser), ``state.json`` (stage,
+tolerance, history), TensorBoard logs under ``tb/``. Running the same command again
+continues from there.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecMonitor
+from tqdm.auto import tqdm
+
+from agents.evaluate import Evaluation, evaluate, sb3_policy
+from polamp_env.batched import BatchedParkingEnv
+from polamp_env.sb3 import PolampVecEnv
+from scenarios.generators import sample_empty_task
+from scenarios.scene import Scene
+
+TOLERANCES = ((1.0, math.radians(20)), (0.6, math.radians(15)), (0.3, math.pi / 18))
+GATE = 0.8
+N_FRAGMENTS = 12
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    train: object          # the env config's "scene": None (sampler) or a list of scene names
+    validation: object     # a Scene or a list of scene names
+    target: float          # validation success at the paper's tolerance that ends the stage
+
+
+def empty_validation(n: int = 500, seed: int = 2026) -> Scene:
+    """A fixed set of empty-stage tasks (the paper's sampler, seeded) to validate on."""
+    rng = np.random.default_rng(seed)
+    return Scene("empty-val", (40.0, 40.0), tasks=tuple(sample_empty_task(rng) for _ in range(n)))
+
+
+def stages() -> list[Stage]:
+    frags = range(N_FRAGMENTS)
+    return [
+        Stage("empty", None, empty_validation(), 0.95),
+        Stage("static", [f"fragment{k}-train" for k in frags], [f"fragment{k}-val" for k in frags], 0.90),
+        Stage("dynamic", [f"fragment{k}-dyn-train" for k in frags], [f"fragment{k}-dyn-val" for k in frags], 0.85),
+    ]
+
+
+@dataclass
+class TrainSettings:
+    """PPO and schedule settings; the defaults are the ones measured to work here (DESIGN.md)."""
+
+    n_envs: int = 128
+    n_steps: int = 64
+    batch_size: int = 4096
+    n_epochs: int = 5
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    ent_coef: float = 0.0
+    net_arch: tuple[int, ...] = (256, 256)
+    max_steps: int = 300
+    eval_every: int = 500_000
+    stage_budget: int = 30_000_000
+    seed: int = 0
+    stages: tuple[str, ...] = ("empty", "static", "dynamic")
+    curriculum: bool = True  # False: train on the last stage from scratch (the comparison run)
+    extra: dict = field(default_factory=dict)
+
+
+class _Progress(BaseCallback):
+    """A tqdm bar over the timesteps of one learn() call."""
+
+    def __init__(self, total: int, desc: str) -> None:
+        super().__init__()
+        self.total, self.desc, self.bar = total, desc, None
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(total=self.total, desc=self.desc, unit="step", unit_scale=True, leave=False)
+
+    def _on_step(self) -> bool:
+        self.bar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        self.bar.close()
+
+
+def _env(stage: Stage, settings: TrainSettings, tolerance: tuple[float, float], seed: int) -> VecMonitor:
+    config = {"scene": stage.train, "max_steps": settings.max_steps}
+    batched = BatchedParkingEnv(settings.n_envs, config)
+    batched.set_goal_tolerance(*tolerance)
+    venv = PolampVecEnv(batched)
+    venv.seed(seed)
+    return VecMonitor(venv, info_keywords=("is_success",))
+
+
+def _validate(model: PPO, stage: Stage, settings: TrainSettings, tolerance) -> Evaluation:
+    tol = {"distance": tolerance[0], "heading": tolerance[1]}
+    return evaluate(sb3_policy(model), stage.validation, {"max_steps": settings.max_steps, "goal_tolerance": tol},
+                    name=f"{stage.name}-val")
+
+
+def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=print) -> dict:
+    """Train (or continue training) the run in ``run_dir``; returns its final state."""
+    run = Path(run_dir)
+    run.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)
+    state_path, model_path = run / "state.json", run / "latest.zip"
+    all_stages = {s.name: s for s in stages()}
+    plan = [all_stages[n] for n in settings.stages] if settings.curriculum else [all_stages[settings.stages[-1]]]
+    if state_path.exists():
+        state = json.loads(state_path.read_text())
+        log(f"resuming {run} at stage {plan[state['stage']].name if state['stage'] < len(plan) else 'done'}, "
+            f"{state['timesteps']:,} steps")
+    else:
+        state = {"stage": 0, "tolerance": 0, "timesteps": 0, "stage_start": 0, "wall": 0.0, "history": [],
+                 "stages": [], "settings": {k: v for k, v in vars(settings).items()}}
+    model = None
+    while state["stage"] < len(plan):
+        stage = plan[state["stage"]]
+        tolerance = TOLERANCES[state["tolerance"]]
+        venv = _env(stage, settings, tolerance, settings.seed + state["timesteps"])
+        if model is None:
+            if model_path.exists():
+                model = PPO.load(model_path, env=venv, device="cpu")
+            else:
+                model = PPO("MlpPolicy", venv, n_steps=settings.n_steps, batch_size=settings.batch_size,
+                            n_epochs=settings.n_epochs, learning_rate=settings.learning_rate, gamma=settings.gamma,
+                            gae_lambda=settings.gae_lambda, ent_coef=settings.ent_coef, seed=settings.seed,
+                            policy_kwargs={"net_arch": list(settings.net_arch)}, tensorboard_log=str(run / "tb"),
+                            device="cpu", verbose=0)
+        else:
+            model.set_env(venv)
+        started = time.time()
+        model.learn(settings.eval_every, reset_num_timesteps=False, tb_log_name="ppo",
+                    callback=_Progress(settings.eval_every, f"{stage.name} tol {tolerance[0]:.1f} m"))
+        state["timesteps"] = int(model.num_timesteps)
+        result = _validate(model, stage, settings, tolerance)
+        final = result if state["tolerance"] == len(TOLERANCES) - 1 else _validate(model, stage, settings, TOLERANCES[-1])
+        state["wall"] += time.time() - started
+        entry = {"timesteps": state["timesteps"], "stage": stage.name, "tolerance": tolerance[0],
+                 "success": result.success_rate, "collision": result.collision_rate, "timeout": result.timeout_rate,
+                 "success_paper_tolerance": final.success_rate, "wall": state["wall"],
+                 "train_return": _mean(model.ep_info_buffer, "r"), "train_success": _mean(model.ep_info_buffer, "is_success")}
+        state["history"].append(entry)
+        for key in ("success", "collision", "success_paper_tolerance", "train_return", "train_success"):
+            if entry[key] is not None:
+                model.logger.record(f"eval/{key}", entry[key])
+        model.logger.dump(state["timesteps"])
+        log(f"[{stage.name}] {state['timesteps']:,} steps, tol {tolerance[0]:.1f} m: val success {result.success_rate:.1%} "
+            f"(collisions {result.collision_rate:.1%}), at 0.3 m {final.success_rate:.1%}, {state['wall'] / 60:.1f} min")
+        if state["tolerance"] < len(TOLERANCES) - 1 and result.success_rate >= GATE:
+            state["tolerance"] += 1
+        spent = state["timesteps"] - state["stage_start"]
+        done = final.success_rate >= stage.target or (spent >= settings.stage_budget and final.success_rate >= GATE)
+        if done or spent >= settings.stage_budget:
+            state["stages"].append({"stage": stage.name, "timesteps": spent, "end_timesteps": state["timesteps"],
+                                    "wall_min": round(state["wall"] / 60, 1), "val_success": final.success_rate,
+                                    "target": stage.target, "reached_target": final.success_rate >= stage.target})
+            model.save(run / f"stage-{stage.name}.zip")
+            if not done:
+                log(f"[{stage.name}] budget spent below the {GATE:.0%} gate: stopping here")
+                _save(model, state, run)
+                return state
+            state["stage"] += 1
+            state["tolerance"] = 0
+            state["stage_start"] = state["timesteps"]
+        _save(model, state, run)
+    return state
+
+
+def _mean(buffer, key: str):
+    values = [float(e[key]) for e in buffer if key in e]
+    return float(np.mean(values)) if values else None
+
+
+def _save(model: PPO, state: dict, run: Path) -> None:
+    """Model first, then state: an interruption between them repeats at most one interval."""
+    tmp = run / "latest.tmp.zip"
+    model.save(tmp)
+    tmp.replace(run / "latest.zip")
+    (run / "state.json.tmp").write_text(json.dumps(state, indent=2, default=str))
+    (run / "state.json.tmp").replace(run / "state.json")
