@@ -28,12 +28,14 @@ class Evaluation:
     collision_rate: float
     timeout_rate: float
     mean_time_to_goal: float | None
+    mean_return: float
 
     def table(self) -> str:
         ttg = "-" if self.mean_time_to_goal is None else f"{self.mean_time_to_goal:.1f} s"
-        return ("| task set | tasks | success | collision | timeout | mean time to goal |\n|---|---:|---:|---:|---:|---:|\n"
+        return ("| task set | tasks | success | collision | timeout | mean time to goal | mean return |\n"
+                "|---|---:|---:|---:|---:|---:|---:|\n"
                 f"| {self.task_set} | {self.tasks} | {100 * self.success_rate:.1f} % | {100 * self.collision_rate:.1f} % | "
-                f"{100 * self.timeout_rate:.1f} % | {ttg} |")
+                f"{100 * self.timeout_rate:.1f} % | {ttg} | {self.mean_return:.2f} |")
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2)
@@ -62,11 +64,13 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], task_set, config: dict 
     n = len(pairs)
     outcome = np.zeros(n, dtype=np.int8)  # 0 running, 1 success, 2 collision, 3 timeout
     time_to_goal = np.full(n, np.nan)
+    returns = np.zeros(n)
     dt = env.limits.dt
     while (outcome == 0).any():
         steps_before = env.steps.copy()
-        obs, _, terminated, truncated, info = env.step(policy(obs))
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
         running = outcome == 0
+        returns[running] += reward[running]
         outcome[running & info["is_success"]] = 1
         outcome[running & info["is_collision"]] = 2
         outcome[running & truncated & ~terminated] = 3
@@ -80,6 +84,7 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], task_set, config: dict 
         collision_rate=float((outcome == 2).mean()),
         timeout_rate=float((outcome == 3).mean()),
         mean_time_to_goal=float(np.nanmean(time_to_goal)) if succeeded.any() else None,
+        mean_return=float(returns.mean()),
     )
 
 

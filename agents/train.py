@@ -14,6 +14,7 @@ continues from there.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import time
@@ -41,24 +42,29 @@ N_FRAGMENTS = 12
 @dataclass(frozen=True)
 class Stage:
     name: str
-    train: object          # the env config's "scene": None (sampler) or a list of scene names
-    validation: object     # a Scene or a list of scene names
+    train: list            # the env config's "scene": scene names or Scenes
+    validation: list       # scene names or Scenes
     target: float          # validation success at the paper's tolerance that ends the stage
 
 
-def empty_validation(n: int = 500, seed: int = 2026) -> Scene:
-    """A fixed set of empty-stage tasks (the paper's sampler, seeded) to validate on."""
+@functools.lru_cache(maxsize=4)
+def empty_tasks(name: str, n: int, seed: int) -> Scene:
+    """``n`` empty-stage tasks from the paper's sampler, seeded: drawn once per process, since
+    the sampler costs about 2 ms a task and a batched env resets hundreds of times a second."""
     rng = np.random.default_rng(seed)
-    return Scene("empty-val", (40.0, 40.0), tasks=tuple(sample_empty_task(rng) for _ in range(n)))
+    return Scene(name, (40.0, 40.0), tasks=tuple(sample_empty_task(rng) for _ in range(n)))
 
 
-def stages() -> list[Stage]:
+def stage(name: str, n_empty_tasks: int = 20_000) -> Stage:
+    """The curriculum's stages: empty maps, the static fragments, the fragments with one NPC."""
     frags = range(N_FRAGMENTS)
-    return [
-        Stage("empty", None, empty_validation(), 0.95),
-        Stage("static", [f"fragment{k}-train" for k in frags], [f"fragment{k}-val" for k in frags], 0.90),
-        Stage("dynamic", [f"fragment{k}-dyn-train" for k in frags], [f"fragment{k}-dyn-val" for k in frags], 0.85),
-    ]
+    if name == "empty":
+        return Stage("empty", [empty_tasks("empty-train", n_empty_tasks, 1)], [empty_tasks("empty-val", 500, 2026)], 0.95)
+    if name == "static":
+        return Stage("static", [f"fragment{k}-train" for k in frags], [f"fragment{k}-val" for k in frags], 0.90)
+    if name == "dynamic":
+        return Stage("dynamic", [f"fragment{k}-dyn-train" for k in frags], [f"fragment{k}-dyn-val" for k in frags], 0.85)
+    raise ValueError(f"unknown stage {name!r}: use empty, static or dynamic")
 
 
 @dataclass
@@ -79,6 +85,7 @@ class TrainSettings:
     stage_budget: int = 30_000_000
     seed: int = 0
     stages: tuple[str, ...] = ("empty", "static", "dynamic")
+    n_empty_tasks: int = 20_000  # size of the empty stage's training task set
     curriculum: bool = True  # False: train on the last stage from scratch (the comparison run)
     extra: dict = field(default_factory=dict)
 
@@ -101,8 +108,8 @@ class _Progress(BaseCallback):
         self.bar.close()
 
 
-def _env(stage: Stage, settings: TrainSettings, tolerance: tuple[float, float], seed: int) -> VecMonitor:
-    config = {"scene": stage.train, "max_steps": settings.max_steps}
+def _env(current: Stage, settings: TrainSettings, tolerance: tuple[float, float], seed: int) -> VecMonitor:
+    config = {"scene": current.train, "max_steps": settings.max_steps}
     batched = BatchedParkingEnv(settings.n_envs, config)
     batched.set_goal_tolerance(*tolerance)
     venv = PolampVecEnv(batched)
@@ -110,10 +117,10 @@ def _env(stage: Stage, settings: TrainSettings, tolerance: tuple[float, float], 
     return VecMonitor(venv, info_keywords=("is_success",))
 
 
-def _validate(model: PPO, stage: Stage, settings: TrainSettings, tolerance) -> Evaluation:
+def _validate(model: PPO, current: Stage, settings: TrainSettings, tolerance) -> Evaluation:
     tol = {"distance": tolerance[0], "heading": tolerance[1]}
-    return evaluate(sb3_policy(model), stage.validation, {"max_steps": settings.max_steps, "goal_tolerance": tol},
-                    name=f"{stage.name}-val")
+    return evaluate(sb3_policy(model), current.validation, {"max_steps": settings.max_steps, "goal_tolerance": tol},
+                    name=f"{current.name}-val")
 
 
 def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=print) -> dict:
@@ -122,20 +129,21 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
     run.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
     state_path, model_path = run / "state.json", run / "latest.zip"
-    all_stages = {s.name: s for s in stages()}
-    plan = [all_stages[n] for n in settings.stages] if settings.curriculum else [all_stages[settings.stages[-1]]]
+    names = list(settings.stages) if settings.curriculum else [settings.stages[-1]]
+    for name in names:
+        stage(name, 1)  # an unknown name fails now, not hours into the run
     if state_path.exists():
         state = json.loads(state_path.read_text())
-        log(f"resuming {run} at stage {plan[state['stage']].name if state['stage'] < len(plan) else 'done'}, "
+        log(f"resuming {run} at stage {names[state['stage']] if state['stage'] < len(names) else 'done'}, "
             f"{state['timesteps']:,} steps")
     else:
         state = {"stage": 0, "tolerance": 0, "timesteps": 0, "stage_start": 0, "wall": 0.0, "history": [],
                  "stages": [], "settings": {k: v for k, v in vars(settings).items()}}
     model = None
-    while state["stage"] < len(plan):
-        stage = plan[state["stage"]]
+    while state["stage"] < len(names):
+        current = stage(names[state["stage"]], settings.n_empty_tasks)
         tolerance = TOLERANCES[state["tolerance"]]
-        venv = _env(stage, settings, tolerance, settings.seed + state["timesteps"])
+        venv = _env(current, settings, tolerance, settings.seed + state["timesteps"])
         if model is None:
             if model_path.exists():
                 model = PPO.load(model_path, env=venv, device="cpu")
@@ -149,12 +157,12 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
             model.set_env(venv)
         started = time.time()
         model.learn(settings.eval_every, reset_num_timesteps=False, tb_log_name="ppo",
-                    callback=_Progress(settings.eval_every, f"{stage.name} tol {tolerance[0]:.1f} m"))
+                    callback=_Progress(settings.eval_every, f"{current.name} tol {tolerance[0]:.1f} m"))
         state["timesteps"] = int(model.num_timesteps)
-        result = _validate(model, stage, settings, tolerance)
-        final = result if state["tolerance"] == len(TOLERANCES) - 1 else _validate(model, stage, settings, TOLERANCES[-1])
+        result = _validate(model, current, settings, tolerance)
+        final = result if state["tolerance"] == len(TOLERANCES) - 1 else _validate(model, current, settings, TOLERANCES[-1])
         state["wall"] += time.time() - started
-        entry = {"timesteps": state["timesteps"], "stage": stage.name, "tolerance": tolerance[0],
+        entry = {"timesteps": state["timesteps"], "stage": current.name, "tolerance": tolerance[0],
                  "success": result.success_rate, "collision": result.collision_rate, "timeout": result.timeout_rate,
                  "success_paper_tolerance": final.success_rate, "wall": state["wall"],
                  "train_return": _mean(model.ep_info_buffer, "r"), "train_success": _mean(model.ep_info_buffer, "is_success")}
@@ -163,19 +171,19 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
             if entry[key] is not None:
                 model.logger.record(f"eval/{key}", entry[key])
         model.logger.dump(state["timesteps"])
-        log(f"[{stage.name}] {state['timesteps']:,} steps, tol {tolerance[0]:.1f} m: val success {result.success_rate:.1%} "
+        log(f"[{current.name}] {state['timesteps']:,} steps, tol {tolerance[0]:.1f} m: val success {result.success_rate:.1%} "
             f"(collisions {result.collision_rate:.1%}), at 0.3 m {final.success_rate:.1%}, {state['wall'] / 60:.1f} min")
         if state["tolerance"] < len(TOLERANCES) - 1 and result.success_rate >= GATE:
             state["tolerance"] += 1
         spent = state["timesteps"] - state["stage_start"]
-        done = final.success_rate >= stage.target or (spent >= settings.stage_budget and final.success_rate >= GATE)
+        done = final.success_rate >= current.target or (spent >= settings.stage_budget and final.success_rate >= GATE)
         if done or spent >= settings.stage_budget:
-            state["stages"].append({"stage": stage.name, "timesteps": spent, "end_timesteps": state["timesteps"],
+            state["stages"].append({"stage": current.name, "timesteps": spent, "end_timesteps": state["timesteps"],
                                     "wall_min": round(state["wall"] / 60, 1), "val_success": final.success_rate,
-                                    "target": stage.target, "reached_target": final.success_rate >= stage.target})
-            model.save(run / f"stage-{stage.name}.zip")
+                                    "target": current.target, "reached_target": final.success_rate >= current.target})
+            model.save(run / f"stage-{current.name}.zip")
             if not done:
-                log(f"[{stage.name}] budget spent below the {GATE:.0%} gate: stopping here")
+                log(f"[{current.name}] budget spent below the {GATE:.0%} gate: stopping here")
                 _save(model, state, run)
                 return state
             state["stage"] += 1

@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     video.add_argument("--seed", type=int, default=0)
     video.add_argument("--scene", default=None, help="a shipped scene name (default: the empty 40 x 40 m task sampler)")
     video.add_argument("--steps", type=int, default=300, help="episode step limit")
-    video.set_defaults(run=_video)
+    video.set_defaults(handler=_video)
 
     train = sub.add_parser("train", help="curriculum-train the PPO steering policy (rerun to resume)")
     train.add_argument("--run", type=Path, default=Path("runs/polamp"), help="run folder (checkpoints, logs)")
@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--stage-budget", type=int, default=30_000_000)
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--no-curriculum", action="store_true", help="train on the last stage only, from scratch")
-    train.set_defaults(run=_train)
+    train.set_defaults(handler=_train)
 
     ev = sub.add_parser("evaluate", help="success, collision and time to goal of a checkpoint on a task set")
     ev.add_argument("--checkpoint", type=Path, default=None, help="SB3 .zip (default: the shipped policy)")
@@ -86,9 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--heading", type=float, default=10.0, help="goal tolerance, degrees")
     ev.add_argument("--steps", type=int, default=300, help="episode step limit")
     ev.add_argument("--json", type=Path, default=None, help="also write the result as JSON")
-    ev.set_defaults(run=_evaluate)
+    ev.set_defaults(handler=_evaluate)
     args = parser.parse_args(argv)
-    return args.run(args)
+    return args.handler(args)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,67 @@
+"""Evaluation metrics against scripted policies; checkpoints with wrong spaces are refused;
+a short PPO run on the batched env improves the return."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+
+import polamp_env.config as env_config
+from agents.evaluate import evaluate, sb3_policy
+from agents.policy import CheckpointError, load_policy
+from agents.train import TrainSettings, empty_tasks, train
+from scenarios.scene import Scene, Task
+
+
+def straight_scene():
+    # goal 6 m straight ahead: a policy holding a = 0.2 (1 m/s^2) ... then coasting gets there
+    tasks = [Task([10, 10 + 5 * k, 0, 2.0, 0], [16, 10 + 5 * k, 0, 0, 0]) for k in range(4)]
+    tasks.append(Task([30, 30, 0, 2.0, 0], [36, 30, 0, 0, 0]))  # the car hits the wall at x = 40 first?  no: goal first
+    return Scene("straight", (40.0, 40.0), tasks=tuple(tasks))
+
+
+def test_evaluation_of_scripted_policies():
+    scene = straight_scene()
+    coast = evaluate(lambda obs: np.zeros((len(obs), 2)), scene)
+    # 2 m/s, 6 m: the rear axle is within 0.3 m after 2.85 s, i.e. at step 29 (5.8 m)
+    assert coast.success_rate == 1.0 and coast.collision_rate == 0.0
+    assert coast.mean_time_to_goal == pytest.approx(2.9)
+    turn = evaluate(lambda obs: np.tile([0.0, 1.0], (len(obs), 1)), scene)
+    assert turn.success_rate == 0.0
+    wall = Scene("wall", (40.0, 40.0), tasks=(Task([30, 20, 0, 4.0, 0], [20, 10, 0, 0, 0]),))
+    crash = evaluate(lambda obs: np.zeros((len(obs), 2)), wall)
+    assert crash.collision_rate == 1.0 and crash.mean_time_to_goal is None
+    stop = evaluate(lambda obs: np.tile([-1.0, 0.0], (len(obs), 1)), wall, {"max_steps": 20})
+    assert stop.timeout_rate == 1.0
+
+
+def test_checkpoint_with_wrong_spaces_is_refused(tmp_path):
+    model = PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=64, batch_size=64)
+    model.save(tmp_path / "pendulum.zip")
+    obs_space, act_space = env_config.spaces(env_config.default_config())
+    with pytest.raises(CheckpointError, match="observation space"):
+        load_policy(tmp_path / "pendulum.zip", obs_space, act_space)
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        load_policy(tmp_path / "missing.zip", obs_space, act_space)
+    (tmp_path / "broken.zip").write_bytes(b"not a zip")
+    with pytest.raises(CheckpointError, match="not a readable"):
+        load_policy(tmp_path / "broken.zip", obs_space, act_space)
+
+
+def test_short_training_improves_the_return(tmp_path):
+    val = empty_tasks("empty-val", 100, 2026)
+    settings = TrainSettings(n_envs=32, n_steps=64, batch_size=1024, eval_every=40_960, stage_budget=81_920,
+                             stages=("empty",), seed=3, n_empty_tasks=2000)
+    untrained = PPO("MlpPolicy", gym.make("polamp-parking-v0"), seed=3, policy_kwargs={"net_arch": [256, 256]})
+    before = evaluate(sb3_policy(untrained), val).mean_return
+    state = train(tmp_path / "run", settings, log=lambda *a: None)
+    assert state["timesteps"] >= 81_920 and (tmp_path / "run" / "latest.zip").exists()
+    model = load_policy(tmp_path / "run" / "latest.zip", *env_config.spaces(env_config.default_config()))
+    after = evaluate(sb3_policy(model), val).mean_return
+    assert after > before + 3.0, (before, after)  # measured: -30.0 -> -25.1 at 82k steps
+    # running it again continues from the saved state instead of starting over
+    settings_more = TrainSettings(**{**vars(settings), "stage_budget": 122_880})
+    state2 = train(tmp_path / "run", settings_more, log=lambda *a: None)
+    assert state2["timesteps"] >= state["timesteps"] + 40_960
