@@ -19,7 +19,7 @@ from typing import Sequence
 
 import numpy as np
 
-from scenarios.geometry import car_rect, corners_of, inside_map, rects_overlap
+from scenarios.geometry import car_rect, corners_of, hits_any, inside_map, rects_overlap
 from scenarios.kinematics import CarShape, VehicleLimits, center_pose, footprint, rear_axle_pose, rollout, step, wrap_angle
 from scenarios.scene import Box, NPCScript, Scene, Task
 
@@ -111,10 +111,12 @@ class NPCStyle:
     """
 
     min_speed: float = 0.5
-    max_speed: float = 4.0
+    max_speed: float = 3.0
     steer: float = 1.0          # share of gamma_max the preferred candidates steer within
     candidates: int = 24
     fallback: float = 0.5
+    backtracks: int = 30        # dead ends a script may back out of before it stops for good
+    lookahead: float = 4.0      # seconds a car must be able to go on after a preferred row (0: no look-ahead)
     decimals: int = 3           # controls are rounded so the stored script is what was checked
 
 
@@ -139,12 +141,10 @@ def _clear(paths: np.ndarray, size, box_corners, shape, rest_forbidden, early_fo
     must also be off ``rest_forbidden`` and states flagged by ``early_mask`` off ``early_forbidden``."""
     cars = footprint(paths, shape)                                         # (n, k, 4, 2)
     ok = inside_map(cars, size).all(1)
-    if len(box_corners):
-        ok &= ~rects_overlap(cars[:, :, None], box_corners[None, None]).any((1, 2))
-    if len(rest_forbidden):
-        ok &= ~rects_overlap(cars[:, -1, None], rest_forbidden[None]).any(1)
-    if len(early_forbidden) and early_mask.any():
-        ok &= ~rects_overlap(cars[:, early_mask, None], early_forbidden[None, None]).any((1, 2))
+    ok &= ~hits_any(cars, box_corners).any(1)
+    ok &= ~hits_any(cars[:, -1], rest_forbidden)
+    if early_mask.any():
+        ok &= ~hits_any(cars[:, early_mask], early_forbidden).any(1)
     return ok
 
 
@@ -156,6 +156,22 @@ def _roll(states: np.ndarray, controls: np.ndarray, n: int, limits, shape) -> np
         s = step(s, controls[:, 0], controls[:, 1], limits, shape)[0]
         out[:, k] = s
     return out
+
+
+def _can_escape(states: np.ndarray, first_step: int, size, box_c, style: NPCStyle, early_forbidden, early_steps: int,
+                control_period: int, limits: VehicleLimits, shape: CarShape) -> np.ndarray:
+    """Whether cars at ``states`` ``(n, 5)`` could slow to 1.5 m/s and go straight, full left or
+    full right for ``style.lookahead`` seconds without leaving the map or hitting a box."""
+    if style.lookahead <= 0:
+        return np.ones(len(states), dtype=bool)
+    ends = np.repeat(states, 3, 0)
+    escape = np.stack([np.clip((1.5 - ends[:, 3]) / (control_period * limits.dt), -limits.a_max, limits.a_max),
+                       np.tile([-limits.omega_max, 0.0, limits.omega_max], len(states))], axis=1)
+    n_ahead = int(round(style.lookahead / limits.dt))
+    ahead = _roll(ends, escape, n_ahead, limits, shape)
+    early = np.arange(first_step, first_step + n_ahead) <= early_steps
+    ok = _clear(ahead, size, box_c, shape, np.zeros((0, 4, 2)), early_forbidden, early)
+    return ok.reshape(-1, 3).any(1)
 
 
 def npc_script(
@@ -181,69 +197,101 @@ def npc_script(
     s = rollout(state, np.array(rows).reshape(-1, 2), len(rows) * control_period, control_period, limits, shape)[-1]
     early_steps = int(round(early_time / limits.dt))
     total_rows = int(math.ceil(duration / (control_period * limits.dt)))
-    completed = True
+    completed, fails, n_fixed = True, 0, len(rows)
+    starts = [s]                      # the state at the start of each drawn row
     while len(rows) < total_rows:
+        s = starts[-1]
         cand = _candidates(rng, s, style, limits, control_period)
-        seg = _roll(np.repeat(s[None], len(cand), 0), cand, control_period, limits, shape)
+        many = np.repeat(s[None], len(cand), 0)
+        seg = _roll(many, cand, control_period, limits, shape)
         tail = _roll(seg[:, -1], np.repeat(brake[None], len(cand), 0), control_period, limits, shape)
-        paths = np.concatenate([seg, tail], axis=1)
         first = len(rows) * control_period + 1
+        paths = np.concatenate([seg, tail], axis=1)
         early = np.arange(first, first + paths.shape[1]) <= early_steps
-        ok = np.flatnonzero(_clear(paths, size, box_c, shape, rest_forbidden, early_forbidden, early))
-        if not len(ok):
-            completed = False
-            break
-        rows.append(cand[ok[0]])
-        s = seg[ok[0], -1]
+        ok = _clear(paths, size, box_c, shape, rest_forbidden, early_forbidden, early)
+        if not ok.any():
+            # a dead end: undo the last few rows and draw them again, a few times at most
+            fails += 1
+            undo = min(3, len(rows) - n_fixed)
+            if fails > style.backtracks or undo == 0:
+                completed = False
+                break
+            del rows[len(rows) - undo:], starts[len(starts) - undo:]
+            continue
+        # prefer a row after which the car could still slow down and drive straight or turn fully
+        # either way for the look-ahead: a car that only checks its stopping distance drives
+        # into dead ends it cannot turn out of (it has no reverse)
+        good = np.flatnonzero(ok)[:6]
+        if style.lookahead > 0:
+            good = np.concatenate([good[_can_escape(seg[good, -1], first + control_period, size, box_c, style,
+                                                    early_forbidden, early_steps, control_period, limits, shape)],
+                                   good])
+        pick = int(good[0])
+        rows.append(cand[pick])
+        starts.append(seg[pick, -1])
     rows.append(brake)
     return np.array(rows), completed
+
+
+def _free_npc_start(rng, size, box_c, robots, starts, style: NPCStyle, control_period: int,
+                    limits: VehicleLimits, shape: CarShape) -> np.ndarray:
+    """A random NPC start off the boxes, the robot poses and earlier starts, with a way on."""
+    for _ in range(MAX_TRIES):
+        v = round(float(rng.uniform(0.0, style.max_speed)), 3)
+        s = np.round(_state(rng.uniform(0, size[0]), rng.uniform(0, size[1]), rng.uniform(-math.pi, math.pi), v), 3)
+        car = footprint(s, shape)
+        if not pose_is_free(s, size, box_c, 0.0, shape) or hits_any(car[None], robots)[0]:
+            continue
+        if starts and hits_any(car[None], np.array(starts))[0]:
+            continue
+        if _can_escape(s[None], 1, size, box_c, style, robots, int(round(3.0 / limits.dt)),
+                       control_period, limits, shape)[0]:
+            return s
+    raise RuntimeError(f"could not place an NPC in {MAX_TRIES} tries")
 
 
 def place_npcs(
     rng: np.random.Generator, count: int, size: tuple[float, float], boxes: Sequence[Box],
     robot_poses: Sequence[np.ndarray], duration: float = 60.0, style: NPCStyle = NPCStyle(),
-    clearance: float = 1.0, control_period: int = 10, limits: VehicleLimits = VehicleLimits(),
-    shape: CarShape = CarShape(),
+    clearance: float = 1.0, placements: int = 20, control_period: int = 10,
+    limits: VehicleLimits = VehicleLimits(), shape: CarShape = CarShape(),
 ) -> tuple[list[NPCScript], dict]:
     """``count`` NPCs at random free poses, each with a script from :func:`npc_script`.
 
     An NPC starts inside the map, off every box, at least ``clearance`` away from every robot
     pose in ``robot_poses`` (starts and goals) and off the earlier NPCs' starts; it may not
-    stop on a robot pose nor enter one during the first seconds. Returns the NPCs and counts
-    (how many drove their full duration).
+    stop on a robot pose nor enter one during the first seconds. An NPC whose script ends
+    early (it found no safe way on) is placed again, up to ``placements`` times, keeping the
+    longest script. Returns the NPCs and counts (how many drove their full duration, how many
+    placements were redone).
     """
     box_c = corners_of(boxes)
     robots = car_rect(np.array(robot_poses).reshape(-1, 5), clearance, shape)
-    npcs, starts, full = [], [], 0
-    brake = _brake(limits)
+    npcs, starts, full, replaced = [], [], 0, 0
     for _ in range(count):
-        for _ in range(MAX_TRIES):
-            v = round(float(rng.uniform(0.0, style.max_speed)), 3)
-            s = np.round(_state(rng.uniform(0, size[0]), rng.uniform(0, size[1]), rng.uniform(-math.pi, math.pi), v), 3)
-            car = footprint(s, shape)
-            if not pose_is_free(s, size, box_c, 0.0, shape) or rects_overlap(car[None], robots).any():
-                continue
-            if starts and rects_overlap(car[None], np.array(starts)).any():
-                continue
-            tail = _roll(s[None], brake[None], control_period, limits, shape)
-            if _clear(tail, size, box_c, shape, robots, robots, np.ones(control_period, bool))[0]:
+        best = None
+        for attempt in range(placements):
+            s = _free_npc_start(rng, size, box_c, robots, starts, style, control_period, limits, shape)
+            controls, completed = npc_script(rng, s, size, box_c, duration, style, None, robots, robots,
+                                             control_period=control_period, limits=limits, shape=shape)
+            if best is None or len(controls) > len(best[1]):
+                best = (s, controls, completed)
+            if completed:
                 break
-        else:
-            raise RuntimeError(f"could not place NPC {len(npcs)} of {count} in {MAX_TRIES} tries")
-        controls, completed = npc_script(rng, s, size, box_c, duration, style, None, robots, robots,
-                                         control_period=control_period, limits=limits, shape=shape)
+            replaced += 1
+        s, controls, completed = best
         full += completed
-        starts.append(car)
+        starts.append(footprint(s, shape))
         npcs.append(NPCScript(s, controls))
-    return npcs, {"npcs": count, "npcs_full_duration": full}
+    return npcs, {"npcs": count, "npcs_full_duration": full, "npcs_replaced": replaced}
 
 
 def adversarial_npc(
     rng: np.random.Generator, task: Task, size: tuple[float, float], boxes: Sequence[Box],
     robot_speed: tuple[float, float] = (2.0, 3.0), crossing: tuple[float, float] = (0.3, 0.8),
     approach: tuple[float, float] = (4.0, 20.0), duration: float = 30.0, style: NPCStyle = NPCStyle(),
-    clearance: float = 1.0, control_period: int = 10, limits: VehicleLimits = VehicleLimits(),
-    shape: CarShape = CarShape(),
+    clearance: float = 1.0, tries: int = 2000, control_period: int = 10,
+    limits: VehicleLimits = VehicleLimits(), shape: CarShape = CarShape(),
 ) -> NPCScript:
     """An NPC whose body centre crosses the robot's straight start-goal line at the moment a
     robot driving that line at a speed drawn from ``robot_speed`` gets there.
@@ -258,7 +306,7 @@ def adversarial_npc(
     line = math.atan2(*(p1 - p0)[::-1])
     hold = control_period * limits.dt
     brake = _brake(limits)
-    for _ in range(MAX_TRIES):
+    for _ in range(tries):
         u = rng.uniform(*crossing)
         point = p0 + u * (p1 - p0)
         t_cross = u * float(np.linalg.norm(p1 - p0)) / rng.uniform(*robot_speed)
@@ -280,19 +328,26 @@ def adversarial_npc(
         controls, _ = npc_script(rng, s, size, box_c, max(duration, n_hold * hold), style, prefix, robots, robots,
                                  control_period=control_period, limits=limits, shape=shape)
         return NPCScript(s, controls)
-    raise RuntimeError(f"no adversarial NPC found in {MAX_TRIES} tries")
+    raise RuntimeError(f"no adversarial NPC found in {tries} tries")
 
 
 def sample_dynamic_task(
     rng: np.random.Generator, boxes: Sequence[Box] = (), size: tuple[float, float] = (40.0, 40.0),
     min_distance: float = 15.0, max_distance: float = 30.0, max_heading_difference: float = math.pi / 4,
     margin: float = 0.5, robot_speed: tuple[float, float] = (2.0, 3.0), duration: float = 30.0,
-    shape: CarShape = CarShape(),
+    style: NPCStyle = NPCStyle(), shape: CarShape = CarShape(),
 ) -> Task:
-    """A dynamic-stage task: a static-stage task plus one :func:`adversarial_npc`."""
-    task = sample_static_task(rng, boxes, size, min_distance, max_distance, max_heading_difference, margin, shape)
-    npc = adversarial_npc(rng, task, size, boxes, robot_speed=robot_speed, duration=duration, shape=shape)
-    return Task(task.start, task.goal, (npc,))
+    """A dynamic-stage task: a static-stage task plus one :func:`adversarial_npc` (a task that
+    leaves no room for one, e.g. a short line hemmed in by boxes, is drawn again)."""
+    for _ in range(100):
+        task = sample_static_task(rng, boxes, size, min_distance, max_distance, max_heading_difference, margin, shape)
+        try:
+            npc = adversarial_npc(rng, task, size, boxes, robot_speed=robot_speed, duration=duration,
+                                  style=style, tries=200, shape=shape)
+        except RuntimeError:
+            continue
+        return Task(task.start, task.goal, (npc,))
+    raise RuntimeError("no dynamic task with room for an adversarial NPC found in 100 tasks")
 
 
 # ---------------------------------------------------------------- procedural parking lot

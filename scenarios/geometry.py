@@ -57,3 +57,22 @@ def car_rect(state: np.ndarray, clearance: float = 0.0, shape: CarShape = CarSha
     """Corners ``(..., 4, 2)`` of the car body at ``state`` grown by ``clearance`` on every side."""
     c = center_pose(state, shape)
     return box_corners(c[..., 0], c[..., 1], c[..., 2], shape.length + 2 * clearance, shape.width + 2 * clearance)
+
+
+def hits_any(rects: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """Whether each rectangle of ``rects`` (corners ``(..., 4, 2)``) overlaps any of ``others``
+    (``(b, 4, 2)``); a circle test first keeps the exact test to the pairs that are close."""
+    rects = np.asarray(rects, dtype=np.float64)
+    lead = rects.shape[:-2]
+    flat = rects.reshape(-1, 4, 2)
+    out = np.zeros(len(flat), dtype=bool)
+    if len(others) == 0 or len(flat) == 0:
+        return out.reshape(lead)
+    ca, cb = flat.mean(1), others.mean(1)
+    ra = np.linalg.norm(flat[:, 0] - ca, axis=-1)
+    rb = np.linalg.norm(others[:, 0] - cb, axis=-1)
+    near = np.linalg.norm(ca[:, None] - cb[None], axis=-1) < ra[:, None] + rb[None]
+    i, j = np.nonzero(near)
+    if len(i):
+        out[i[rects_overlap(flat[i], others[j])]] = True
+    return out.reshape(lead)

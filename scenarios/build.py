@@ -1,0 +1,190 @@
+"""Rebuild the shipped scenes under ``scenarios/data/`` from the authors' published task files.
+
+    python -m scenarios.build --reference /path/to/polamp-original [--jobs 2]
+
+The authors' files are not shipped (only the JSON made from them is); every random choice
+here is seeded and the seed is recorded in the scene's ``meta``, so a rebuild gives the same
+files. The authors' poses are read as body centres (see docs/scenarios.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from multiprocessing import Pool
+from pathlib import Path
+
+import numpy as np
+
+from scenarios import generators as gen
+from scenarios.geometry import car_rect, corners_of, hits_any, inside_map
+from scenarios.io import check_scene, read_authors_boxes, read_authors_tasks, write
+from scenarios.kinematics import CarShape, footprint
+from scenarios.scene import NPCScript, Scene, Task
+
+DATA = Path(__file__).parent / "data"
+SHAPE = CarShape()
+FRAGMENT = (40.0, 40.0)
+BIG = (100.0, 60.0)
+# the start-goal pairs of the authors' dynamic experiments (reference README), body centres
+DYNAMIC_PAIRS = {
+    "map2": [((5, 5, math.pi / 2), (95, 55, math.pi / 2)), ((5, 55, 0.0), (90, 5, 0.0))],
+    "map3": [((5, 5, math.pi / 2), (95, 55, 0.0)), ((5, 55, 0.0), (95, 15, 0.0))],
+}
+DYNAMIC_SETS, DYNAMIC_MAX_NPCS, DYNAMIC_DURATION = 5, 70, 60.0
+# like the authors' obstacle, the one-NPC car keeps its heading and changes only its speed
+ONE_NPC_STYLE = gen.NPCStyle(min_speed=0.0, max_speed=2.0, steer=0.0, candidates=8, fallback=0.0,
+                              backtracks=0, lookahead=0.0)
+ONE_NPC_DURATION = 15.0
+
+
+def _free(state, size, box_c, others=np.zeros((0, 4, 2))) -> bool:
+    car = footprint(state, SHAPE)
+    return bool(inside_map(car, size) and not hits_any(car[None], box_c)[0] and not hits_any(car[None], others)[0])
+
+
+def repair(state: np.ndarray, size, box_c, others=np.zeros((0, 4, 2)), reach: float = 3.0) -> np.ndarray | None:
+    """The free pose nearest to ``state`` with the same heading, moved by at most ``reach`` metres
+    (rings of 0.1 m, 32 directions), or None. ``others`` are extra rectangles to keep off."""
+    if _free(state, size, box_c, others):
+        return state
+    for r in np.arange(0.1, reach + 1e-9, 0.1):
+        for a in np.linspace(0, 2 * math.pi, 32, endpoint=False):
+            s = state.copy()
+            s[:2] += np.round(r * np.array([math.cos(a), math.sin(a)]), 3)
+            if _free(s, size, box_c, others):
+                return s
+    return None
+
+
+def big_map(index: int, reference: Path) -> Scene:
+    """Map ``index + 1`` with its 20 evaluation tasks (``static_experiments_map{index}``)."""
+    folder = reference / "maps" / f"static_experiments_map{index}"
+    boxes = read_authors_boxes(folder / "obstacles.txt")
+    tasks = [Task(s, g) for s, g, _ in read_authors_tasks(folder / "tasks.txt", SHAPE)]
+    meta = {"source": f"authors' published task files: maps/static_experiments_map{index}",
+            "paper_name": f"Map{index + 1}", "pose_reading": "body centre"}
+    return Scene(f"map{index + 1}", BIG, boxes, tasks, 10, meta)
+
+
+def fragment(k: int, reference: Path) -> list[Scene]:
+    """The four task sets of fragment ``k``: train, val, dyn-train, dyn-val."""
+    maps = reference / "maps"
+    boxes = read_authors_boxes(maps / f"obstacle_map{k}.txt")
+    box_c = corners_of(boxes)
+    scenes = []
+    for split in ("train", "val", "dyn_train", "dyn_val"):
+        rng = np.random.default_rng([k, ("train", "val", "dyn_train", "dyn_val").index(split)])
+        raw = read_authors_tasks(maps / f"{split}_map{k}.txt", SHAPE)
+        tasks, repaired, dropped = [], [], []
+        npc_stats = {"kept": 0, "moved": 0, "replaced": 0, "full_duration": 0}
+        for i, (start, goal, obstacle) in enumerate(raw):
+            fixed = [repair(p, FRAGMENT, box_c) for p in (start, goal)]
+            if fixed[0] is None or fixed[1] is None:
+                dropped.append(i)
+                continue
+            if any(f is not p for f, p in zip(fixed, (start, goal))):
+                repaired.append(i)
+            start, goal = fixed
+            npcs = ()
+            if obstacle is not None:
+                npcs = (_authors_npc(rng, Task(start, goal), obstacle, boxes, box_c, npc_stats),)
+            tasks.append(Task(start, goal, npcs))
+        meta = {"source": f"authors' published task files: maps/{split}_map{k}.txt, maps/obstacle_map{k}.txt",
+                "pose_reading": "body centre", "authors_tasks": len(raw),
+                "repaired": {"count": len(repaired), "tasks": repaired,
+                             "how": "start/goal moved to the nearest free pose (same heading, <= 3 m)"},
+                "dropped": {"count": len(dropped), "tasks": dropped}}
+        if split.startswith("dyn"):
+            meta.update(npc_generator="scenarios.build._authors_npc + scenarios.generators.npc_script",
+                        npc_seed=[k, ("train", "val", "dyn_train", "dyn_val").index(split)], npc=npc_stats,
+                        npc_duration_s=ONE_NPC_DURATION)
+        name = f"fragment{k}-" + split.replace("_", "-")
+        scenes.append(Scene(name, FRAGMENT, boxes, tasks, 10, meta))
+    return scenes
+
+
+def _authors_npc(rng, task: Task, obstacle: np.ndarray, boxes, box_c, stats: dict) -> NPCScript:
+    """The authors' moving obstacle (moved to the nearest free pose off the boxes and the
+    robot if needed, else replaced by an adversarial NPC, else by a random one) with a
+    generated script."""
+    robots = car_rect(np.stack([task.start, task.goal]), 0.5, SHAPE)
+    s = repair(np.round(obstacle, 3), FRAGMENT, box_c, robots)
+    if s is not None:   # it must at least be able to stop where it is
+        tail = gen.rollout(s, np.array([[-5.0, 0.0]]), 10)[None, 1:]
+        if not gen._clear(tail, FRAGMENT, box_c, SHAPE, robots, robots, np.ones(10, bool))[0]:
+            s = None
+    if s is None:
+        stats["replaced"] += 1
+        try:
+            npc = gen.adversarial_npc(rng, task, FRAGMENT, boxes, duration=ONE_NPC_DURATION, style=ONE_NPC_STYLE)
+            stats["full_duration"] += 1
+        except RuntimeError:   # no room for a crossing car: a random one instead
+            (npc,), info = gen.place_npcs(rng, 1, FRAGMENT, boxes, [task.start, task.goal], ONE_NPC_DURATION,
+                                          ONE_NPC_STYLE, clearance=0.5)
+            stats["full_duration"] += info["npcs_full_duration"]
+        return npc
+    stats["kept" if s is obstacle or np.array_equal(s, np.round(obstacle, 3)) else "moved"] += 1
+    controls, full = gen.npc_script(rng, s, FRAGMENT, box_c, ONE_NPC_DURATION, ONE_NPC_STYLE,
+                                    rest_forbidden=robots, early_forbidden=robots)
+    stats["full_duration"] += full
+    return NPCScript(s, controls)
+
+
+def dynamic_map(name: str, reference: Path) -> Scene:
+    """Map2 or Map3 with the authors' two start-goal pairs and 5 sets of 70 NPCs each.
+
+    ``scenarios.load("map2-dyn-30")`` keeps the first 30 NPCs of every set: the sets are
+    nested, so a scene with more NPCs holds the NPCs of every smaller one.
+    """
+    base = big_map(int(name[-1]) - 1, reference)
+    pairs = [(np.array([*gen.rear_axle_pose(np.array(s), SHAPE), 0, 0]),
+              np.array([*gen.rear_axle_pose(np.array(g), SHAPE), 0, 0])) for s, g in DYNAMIC_PAIRS[name]]
+    robot_poses = [p for pair in pairs for p in pair]
+    tasks, stats = [], []
+    for j in range(DYNAMIC_SETS):
+        seed = [int(name[-1]), j]
+        npcs, info = gen.place_npcs(np.random.default_rng(seed), DYNAMIC_MAX_NPCS, BIG, base.boxes, robot_poses,
+                                    duration=DYNAMIC_DURATION)
+        stats.append({"set": j, "seed": seed, **info})
+        tasks += [Task(start, goal, tuple(npcs)) for start, goal in pairs]
+    meta = {"source": "start-goal pairs of the authors' dynamic experiments (reference README), "
+                      "boxes from maps/static_experiments_map" + str(int(name[-1]) - 1),
+            "pose_reading": "body centre", "npc_generator": "scenarios.generators.place_npcs",
+            "npc_duration_s": DYNAMIC_DURATION, "npc_sets": stats,
+            "task_order": "set 0 pair 0, set 0 pair 1, set 1 pair 0, ..."}
+    return Scene(f"{name}-dyn", BIG, base.boxes, tuple(tasks), 10, meta)
+
+
+def _job(args) -> list[str]:
+    kind, arg, reference = args
+    scenes = {"big": lambda: [big_map(arg, reference)], "fragment": lambda: fragment(arg, reference),
+              "dynamic": lambda: [dynamic_map(arg, reference)]}[kind]()
+    out = []
+    for scene in scenes:
+        check_scene(scene)
+        big = sum(len(t.npcs) for t in scene.tasks) > 50
+        path = DATA / (scene.name + (".json.gz" if big else ".json"))
+        write(scene, path)
+        out.append(path.name)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--reference", type=Path, required=True, help="folder of the authors' files (with maps/)")
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--only", choices=["big", "fragment", "dynamic"], default=None)
+    args = parser.parse_args()
+    DATA.mkdir(exist_ok=True)
+    jobs = [("dynamic", "map2", args.reference), ("dynamic", "map3", args.reference)]
+    jobs += [("big", i, args.reference) for i in range(3)]
+    jobs += [("fragment", k, args.reference) for k in range(12)]
+    jobs = [j for j in jobs if args.only in (None, j[0])]
+    with Pool(args.jobs) as pool:
+        for names in pool.imap_unordered(_job, jobs):
+            print(" ".join(names), flush=True)
+
+
+if __name__ == "__main__":
+    main()
