@@ -18,8 +18,8 @@ def test_every_shipped_scene_runs_by_name(name):
     assert u.scene_size == scene.size and len(u.world.boxes) == len(scene.boxes)
     if scene.tasks:  # the episode runs one of the scene's own tasks, with its moving cars
         match = [t for t in scene.tasks if np.array_equal(t.start, u.task.start) and np.array_equal(t.goal, u.task.goal)]
-        assert match and len(u.traffic) == len(match[0].npcs)
-        np.testing.assert_array_equal(u.traffic.states_at_step(0), np.array([n.state for n in match[0].npcs]).reshape(-1, 5))
+        npc_starts = [np.array([n.state for n in t.npcs]).reshape(-1, 5) for t in match]
+        assert any(np.array_equal(u.traffic.states_at_step(0), starts) for starts in npc_starts)
     for _ in range(5):
         obs, reward, terminated, truncated, info = env.step(np.array([0.5, 0.0]))
         if terminated or truncated:
