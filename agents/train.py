@@ -45,6 +45,7 @@ class Stage:
     train: list            # the env config's "scene": scene names or Scenes
     validation: list       # scene names or Scenes
     target: float          # validation success at the paper's tolerance that ends the stage
+    env: dict = field(default_factory=dict)  # env config of the stage (training and validation)
 
 
 @functools.lru_cache(maxsize=4)
@@ -59,7 +60,11 @@ def stage(name: str, n_empty_tasks: int = 20_000) -> Stage:
     """The curriculum's stages: empty maps, the static fragments, the fragments with one NPC."""
     frags = range(N_FRAGMENTS)
     if name == "empty":
-        return Stage("empty", [empty_tasks("empty-train", n_empty_tasks, 1)], [empty_tasks("empty-val", 500, 2026)], 0.95)
+        # the paper's "empty environment": no walls either, so the car can learn its turning circles
+        # anywhere (with the 40 x 40 m border as a wall, a third of the tasks ask for a loop next
+        # to it; runs with it stalled at 3-10 % success after 6M steps)
+        return Stage("empty", [empty_tasks("empty-train", n_empty_tasks, 1)], [empty_tasks("empty-val", 500, 2026)],
+                     0.95, {"border": False})
     if name == "static":
         return Stage("static", [f"fragment{k}-train" for k in frags], [f"fragment{k}-val" for k in frags], 0.90)
     if name == "dynamic":
@@ -73,7 +78,7 @@ class TrainSettings:
 
     n_envs: int = 128
     n_steps: int = 64
-    batch_size: int = 4096
+    batch_size: int = 256
     n_epochs: int = 5
     learning_rate: float = 3e-4
     gamma: float = 0.99
@@ -87,7 +92,7 @@ class TrainSettings:
     stages: tuple[str, ...] = ("empty", "static", "dynamic")
     n_empty_tasks: int = 20_000  # size of the empty stage's training task set
     curriculum: bool = True  # False: train on the last stage from scratch (the comparison run)
-    extra: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)  # env config for training and validation (e.g. reward_weights)
 
 
 class _Progress(BaseCallback):
@@ -109,7 +114,7 @@ class _Progress(BaseCallback):
 
 
 def _env(current: Stage, settings: TrainSettings, tolerance: tuple[float, float], seed: int) -> VecMonitor:
-    config = {"scene": current.train, "max_steps": settings.max_steps}
+    config = {"scene": current.train, "max_steps": settings.max_steps, **current.env, **settings.extra}
     batched = BatchedParkingEnv(settings.n_envs, config)
     batched.set_goal_tolerance(*tolerance)
     venv = PolampVecEnv(batched)
@@ -119,8 +124,8 @@ def _env(current: Stage, settings: TrainSettings, tolerance: tuple[float, float]
 
 def _validate(model: PPO, current: Stage, settings: TrainSettings, tolerance) -> Evaluation:
     tol = {"distance": tolerance[0], "heading": tolerance[1]}
-    return evaluate(sb3_policy(model), current.validation, {"max_steps": settings.max_steps, "goal_tolerance": tol},
-                    name=f"{current.name}-val")
+    config = {"max_steps": settings.max_steps, **current.env, **settings.extra, "goal_tolerance": tol}
+    return evaluate(sb3_policy(model), current.validation, config, name=f"{current.name}-val")
 
 
 def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=print) -> dict:

@@ -32,8 +32,10 @@ def _video(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     from agents.train import TrainSettings, train
 
-    settings = TrainSettings(n_envs=args.envs, eval_every=args.eval_every, stage_budget=args.stage_budget,
-                             seed=args.seed, stages=tuple(args.stages.split(",")), curriculum=not args.no_curriculum)
+    settings = TrainSettings(n_envs=args.envs, batch_size=args.batch_size, n_epochs=args.epochs,
+                             eval_every=args.eval_every, stage_budget=args.stage_budget, seed=args.seed,
+                             stages=tuple(args.stages.split(",")), curriculum=not args.no_curriculum,
+                             extra=json.loads(args.env_config))
     state = train(args.run, settings)
     print(json.dumps(state["stages"], indent=2))
     return 0
@@ -72,10 +74,13 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--run", type=Path, default=Path("runs/polamp"), help="run folder (checkpoints, logs)")
     train.add_argument("--stages", default="empty,static,dynamic")
     train.add_argument("--envs", type=int, default=128)
+    train.add_argument("--batch-size", type=int, default=256, help="PPO minibatch")
+    train.add_argument("--epochs", type=int, default=5, help="PPO epochs per rollout")
     train.add_argument("--eval-every", type=int, default=500_000)
     train.add_argument("--stage-budget", type=int, default=30_000_000)
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--no-curriculum", action="store_true", help="train on the last stage only, from scratch")
+    train.add_argument("--env-config", default="{}", help='JSON env config for training, e.g. {"reward_weights": [...]}')
     train.set_defaults(handler=_train)
 
     ev = sub.add_parser("evaluate", help="success, collision and time to goal of a checkpoint on a task set")
