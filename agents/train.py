@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import VecMonitor
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 from tqdm.auto import tqdm
 
 from agents.evaluate import Evaluation, evaluate, sb3_policy
@@ -91,6 +91,7 @@ class TrainSettings:
     seed: int = 0
     stages: tuple[str, ...] = ("empty", "static", "dynamic")
     n_empty_tasks: int = 20_000  # size of the empty stage's training task set
+    normalize_reward: bool = False  # scale rewards by a running return std (VecNormalize; obs untouched)
     curriculum: bool = True  # False: train on the last stage from scratch (the comparison run)
     extra: dict = field(default_factory=dict)  # env config for training and validation (e.g. reward_weights)
 
@@ -113,13 +114,16 @@ class _Progress(BaseCallback):
         self.bar.close()
 
 
-def _env(current: Stage, settings: TrainSettings, tolerance: tuple[float, float], seed: int) -> VecMonitor:
+def _env(current: Stage, settings: TrainSettings, tolerance: tuple[float, float], seed: int):
     config = {"scene": current.train, "max_steps": settings.max_steps, **current.env, **settings.extra}
     batched = BatchedParkingEnv(settings.n_envs, config)
     batched.set_goal_tolerance(*tolerance)
     venv = PolampVecEnv(batched)
     venv.seed(seed)
-    return VecMonitor(venv, info_keywords=("is_success",))
+    venv = VecMonitor(venv, info_keywords=("is_success",))
+    if settings.normalize_reward:  # the policy still sees raw observations, so it runs without this wrapper
+        venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=settings.gamma)
+    return venv
 
 
 def _validate(model: PPO, current: Stage, settings: TrainSettings, tolerance) -> Evaluation:

@@ -35,7 +35,8 @@ def _train(args: argparse.Namespace) -> int:
     settings = TrainSettings(n_envs=args.envs, batch_size=args.batch_size, n_epochs=args.epochs,
                              eval_every=args.eval_every, stage_budget=args.stage_budget, seed=args.seed,
                              stages=tuple(args.stages.split(",")), curriculum=not args.no_curriculum,
-                             extra=json.loads(args.env_config))
+                             extra=json.loads(args.env_config), gamma=args.gamma, ent_coef=args.ent_coef,
+                             normalize_reward=args.normalize_reward)
     state = train(args.run, settings)
     print(json.dumps(state["stages"], indent=2))
     return 0
@@ -76,6 +77,9 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--envs", type=int, default=128)
     train.add_argument("--batch-size", type=int, default=256, help="PPO minibatch")
     train.add_argument("--epochs", type=int, default=5, help="PPO epochs per rollout")
+    train.add_argument("--gamma", type=float, default=0.99)
+    train.add_argument("--ent-coef", type=float, default=0.0)
+    train.add_argument("--normalize-reward", action="store_true", help="train on rewards scaled by VecNormalize")
     train.add_argument("--eval-every", type=int, default=500_000)
     train.add_argument("--stage-budget", type=int, default=30_000_000)
     train.add_argument("--seed", type=int, default=0)

@@ -44,24 +44,31 @@ def pose_is_free(state: np.ndarray, size: tuple[float, float], box_corners: np.n
 def sample_empty_task(
     rng: np.random.Generator, size: tuple[float, float] = (40.0, 40.0), min_distance: float = 15.0,
     max_distance: float = 30.0, max_heading_difference: float = math.pi / 4, margin: float = 3.0,
-    shape: CarShape = CarShape(),
+    shape: CarShape = CarShape(), *, max_bearing: float = math.pi / 4,
 ) -> Task:
     """A task for the empty stage: start and goal at rest, both cars inside the map by ``margin``,
-    rear-axle distance in [min_distance, max_distance], heading difference <= max_heading_difference.
+    rear-axle distance in [min_distance, max_distance], heading difference <= max_heading_difference,
+    and the goal ahead: its bearing from the start within ``max_bearing`` of the start heading.
 
+    The goal lies ahead as in the authors' training tasks (bearings within 50 deg of the start
+    heading, 90 % within 39 deg, over the 1200 of ``train_map*``); the paper's text only gives
+    distance and heading rules. ``max_bearing = pi`` puts it anywhere around the start.
     The start is uniform over the map, the goal at a uniform distance and bearing from it;
     candidates that leave the map are rejected.
     """
-    return sample_static_task(rng, (), size, min_distance, max_distance, max_heading_difference, margin, shape)
+    return sample_static_task(rng, (), size, min_distance, max_distance, max_heading_difference, margin, shape,
+                              max_bearing=max_bearing)
 
 
 def sample_static_task(
     rng: np.random.Generator, boxes: Sequence[Box], size: tuple[float, float] = (40.0, 40.0),
     min_distance: float = 15.0, max_distance: float = 30.0, max_heading_difference: float = math.pi / 4,
-    margin: float = 0.5, shape: CarShape = CarShape(),
+    margin: float = 0.5, shape: CarShape = CarShape(), *, max_bearing: float = math.pi / 4,
 ) -> Task:
     """A task on a map with static ``boxes`` (the static stage on fragments): the rules of
     :func:`sample_empty_task`, and both cars keep ``margin`` from every box and the border."""
+    if not 0 <= max_bearing <= math.pi:
+        raise ValueError(f"max_bearing must lie in [0, pi], got {max_bearing}")
     if not 0 <= min_distance <= max_distance:
         raise ValueError(f"need 0 <= min_distance <= max_distance, got {min_distance}, {max_distance}")
     if not 0 <= max_heading_difference <= math.pi:
@@ -73,7 +80,7 @@ def sample_static_task(
         if not pose_is_free(start, size, corners, margin, shape):
             continue
         distance = rng.uniform(min_distance, max_distance)
-        bearing = rng.uniform(-math.pi, math.pi)
+        bearing = start[2] + rng.uniform(-max_bearing, max_bearing)
         heading = start[2] + rng.uniform(-max_heading_difference, max_heading_difference)
         goal = _state(start[0] + distance * math.cos(bearing), start[1] + distance * math.sin(bearing), heading)
         if pose_is_free(goal, size, corners, margin, shape):

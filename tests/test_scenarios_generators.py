@@ -32,6 +32,8 @@ def test_empty_task_rules_over_1000_samples():
         d = math.hypot(task.goal[0] - task.start[0], task.goal[1] - task.start[1])
         assert 15.0 - 1e-9 <= d <= 30.0 + 1e-9
         assert abs(wrap(task.goal[2] - task.start[2])) <= math.pi / 4 + 1e-9
+        bearing = math.atan2(task.goal[1] - task.start[1], task.goal[0] - task.start[0])
+        assert abs(wrap(bearing - task.start[2])) <= math.pi / 4 + 1e-9  # the goal lies ahead
 
 
 def test_static_task_rules_over_1000_samples():
@@ -43,6 +45,19 @@ def test_static_task_rules_over_1000_samples():
         d = math.dist(task.start[:2], task.goal[:2])
         assert 15.0 - 1e-9 <= d <= 30.0 + 1e-9
         assert abs(wrap(task.goal[2] - task.start[2])) <= math.pi / 4 + 1e-9
+        bearing = math.atan2(task.goal[1] - task.start[1], task.goal[0] - task.start[0])
+        assert abs(wrap(bearing - task.start[2])) <= math.pi / 4 + 1e-9
+
+
+def test_bearing_rule_can_be_lifted():
+    rng = np.random.default_rng(5)
+    bearings = []
+    for _ in range(300):
+        t = generators.sample_empty_task(rng, max_bearing=math.pi)
+        bearings.append(wrap(math.atan2(t.goal[1] - t.start[1], t.goal[0] - t.start[0]) - t.start[2]))
+    assert max(np.abs(bearings)) > 2.5  # goals behind the start occur
+    with pytest.raises(ValueError, match="max_bearing"):
+        generators.sample_empty_task(rng, max_bearing=4.0)
 
 
 def test_evaluation_task_rules_over_1000_samples():
