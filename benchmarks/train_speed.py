@@ -111,7 +111,9 @@ def main() -> None:
     venv = VecMonitor(PolampVecEnv(BatchedParkingEnv(s.n_envs, {"scene": scenes[12]})))
     ours = ppo_steps_per_second(venv, args.ppo_steps, s)
     free = ppo_steps_per_second(FreeVecEnv(venv), args.ppo_steps, s)
-    lines += ["", "| PPO (128 envs x 64 steps, batch 4096, 5 epochs, MLP 256x256, 1 torch thread) | steps/s |",
+    arch = "x".join(map(str, s.net_arch))
+    lines += ["", f"| PPO ({s.n_envs} envs x {s.n_steps} steps, minibatch {s.batch_size}, {s.n_epochs} epochs, "
+                  f"MLP {arch}, 1 torch thread) | steps/s |",
               "|---|---:|", f"| on the batched env (12 boxes) | {ours:,.0f} |", f"| on a zero-cost VecEnv | {free:,.0f} |",
               f"| ratio | {ours / free:.2f} (target >= 0.8) |"]
     table = "\n".join(lines)
