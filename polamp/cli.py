@@ -61,6 +61,14 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _curves(args: argparse.Namespace) -> int:
+    from agents.curves import plot_curves
+
+    runs = dict(item.split("=", 1) if "=" in item else (Path(item).name, item) for item in args.runs)
+    print(plot_curves(runs, args.out))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="polamp", description="POLAMP: learned steering for kinodynamic planning")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -96,6 +104,11 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--steps", type=int, default=300, help="episode step limit")
     ev.add_argument("--json", type=Path, default=None, help="also write the result as JSON")
     ev.set_defaults(handler=_evaluate)
+
+    curves = sub.add_parser("curves", help="plot the learning curves of training runs to a PNG")
+    curves.add_argument("runs", nargs="+", help="run folders, optionally as label=folder")
+    curves.add_argument("--out", type=Path, default=Path("curves.png"))
+    curves.set_defaults(handler=_curves)
     args = parser.parse_args(argv)
     return args.handler(args)
 

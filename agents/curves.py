@@ -1,0 +1,45 @@
+"""Learning curves of a training run (from its state.json), as a PNG."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def plot_curves(runs: dict[str, str | Path], out: str | Path) -> Path:
+    """Validation success (at the tolerance in force and at the paper's) and training return
+    against steps, one line style per run; stage changes are marked."""
+    fig, (ax_s, ax_r) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for label, run in runs.items():
+        state = json.loads((Path(run) / "state.json").read_text())
+        h = state["history"]
+        if not h:
+            continue
+        steps = [e["timesteps"] / 1e6 for e in h]
+        line, = ax_s.plot(steps, [100 * e["success"] for e in h], label=f"{label}: success at the stage's tolerance")
+        ax_s.plot(steps, [100 * e["success_paper_tolerance"] for e in h], "--", color=line.get_color(),
+                  label=f"{label}: success at 0.3 m / 10 deg")
+        ax_r.plot(steps, [e["train_return"] if e["train_return"] is not None else float("nan") for e in h],
+                  color=line.get_color(), label=label)
+        for s in state["stages"]:
+            for ax in (ax_s, ax_r):
+                ax.axvline(s["end_timesteps"] / 1e6, color=line.get_color(), alpha=0.3)
+            ax_s.text(s["end_timesteps"] / 1e6, 2, f" end of {s['stage']}", rotation=90, fontsize=7)
+    ax_s.set_ylabel("validation success (%)")
+    ax_s.set_ylim(0, 100)
+    ax_s.axhline(80, color="grey", lw=0.5, ls=":")
+    ax_s.legend(fontsize=7, loc="upper left")
+    ax_r.set_ylabel("training episode return")
+    ax_r.set_xlabel("environment steps (millions)")
+    ax_r.legend(fontsize=7)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
