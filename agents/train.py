@@ -7,9 +7,9 @@ step taken at 80 % validation success (DESIGN.md: this made the empty stage lear
 minutes); a stage ends when validation success at the paper's tolerance reaches its
 target, and the weights carry over to the next stage.
 
-A run lives in one folder: ``latest.zip`` (model and optimiser), ``state.json`` (stage,
-tolerance, history), TensorBoard logs under ``tb/``. Running the same command again
-continues from there.
+A run lives in one folder: ``latest.zip`` (model and optimiser), ``best-<stage>.zip`` (the
+best validation success at the paper's tolerance so far), ``state.json`` (stage, tolerance,
+history), TensorBoard logs under ``tb/``. Running the same command again continues from there.
 """
 
 from __future__ import annotations
@@ -182,6 +182,12 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
         model.logger.dump(state["timesteps"])
         log(f"[{current.name}] {state['timesteps']:,} steps, tol {tolerance[0]:.1f} m: val success {result.success_rate:.1%} "
             f"(collisions {result.collision_rate:.1%}), at 0.3 m {final.success_rate:.1%}, {state['wall'] / 60:.1f} min")
+        best = state.setdefault("best", {}).get(current.name)
+        if best is None or final.success_rate > best["success_paper_tolerance"]:
+            # a tighter tolerance can set a policy back for a while: keep the best one seen
+            model.save(run / f"best-{current.name}.zip")
+            state["best"][current.name] = {"timesteps": state["timesteps"], "success_paper_tolerance": final.success_rate,
+                                           "collision": final.collision_rate, "wall_min": round(state["wall"] / 60, 1)}
         if state["tolerance"] < len(TOLERANCES) - 1 and result.success_rate >= GATE:
             state["tolerance"] += 1
         spent = state["timesteps"] - state["stage_start"]
