@@ -2,7 +2,7 @@
 
 Three stages, each on the batched env: empty 40 x 40 m maps -> the 12 static fragments of
 Map1 -> the same fragments with one adversarial NPC. Inside a stage the goal tolerance
-tightens in steps (1.0 m / 20 deg -> 0.6 m / 15 deg -> the paper's 0.3 m / 10 deg), each
+tightens in steps (1.0 m / 20 deg -> 0.6 m / 15 deg -> 0.45 m / 12 deg -> the paper's 0.3 m / 10 deg), each
 step taken at 80 % validation success (DESIGN.md: this made the empty stage learnable in
 minutes); a stage ends when validation success at the paper's tolerance reaches its
 target, and the weights carry over to the next stage.
@@ -34,7 +34,9 @@ from polamp_env.sb3 import PolampVecEnv
 from scenarios.generators import sample_empty_task
 from scenarios.scene import Scene
 
-TOLERANCES = ((1.0, math.radians(20)), (0.6, math.radians(15)), (0.3, math.pi / 18))
+# 1.0 -> 0.6 -> 0.3 m collapsed a policy from 70 % to 4 % success at 0.3 m (a run of 2026-12-14):
+# an intermediate step lets it learn to pass the goal closer before misses stop counting
+TOLERANCES = ((1.0, math.radians(20)), (0.6, math.radians(15)), (0.45, math.radians(12)), (0.3, math.pi / 18))
 GATE = 0.8
 N_FRAGMENTS = 12
 
