@@ -69,6 +69,14 @@ def _curves(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ship(args: argparse.Namespace) -> int:
+    from agents.ship import ship
+
+    record = ship(args.run, args.stage, command=args.command)
+    print(json.dumps(record["validation_of_this_file"], indent=2))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="polamp", description="POLAMP: learned steering for kinodynamic planning")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -109,6 +117,12 @@ def main(argv: list[str] | None = None) -> int:
     curves.add_argument("runs", nargs="+", help="run folders, optionally as label=folder")
     curves.add_argument("--out", type=Path, default=Path("curves.png"))
     curves.set_defaults(handler=_curves)
+
+    ship = sub.add_parser("ship", help="copy a run's best checkpoint into the package, with its record")
+    ship.add_argument("--run", type=Path, required=True)
+    ship.add_argument("--stage", default="empty")
+    ship.add_argument("--command", required=True, help="the command that made the run (for the record)")
+    ship.set_defaults(handler=_ship)
     args = parser.parse_args(argv)
     return args.handler(args)
 
