@@ -60,7 +60,7 @@ def test_short_training_improves_the_return(tmp_path):
     assert state["timesteps"] >= 81_920 and (tmp_path / "run" / "latest.zip").exists()
     model = load_policy(tmp_path / "run" / "latest.zip", *env_config.spaces(env_config.default_config()))
     after = evaluate(sb3_policy(model), val).mean_return
-    assert after > before + 3.0, (before, after)  # measured: -30.0 -> -25.1 at 82k steps
+    assert after > before + 7.0, (before, after)  # measured: -30.0 -> -15.8 at 82k steps
     # running it again continues from the saved state instead of starting over
     settings_more = TrainSettings(**{**vars(settings), "stage_budget": 122_880})
     state2 = train(tmp_path / "run", settings_more, log=lambda *a: None)
