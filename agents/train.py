@@ -157,7 +157,14 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
         venv = _env(current, settings, tolerance, settings.seed + state["timesteps"])
         if model is None:
             if model_path.exists():
-                model = PPO.load(model_path, env=venv, device="cpu")
+                # the settings of this call win over the saved ones (e.g. a lower learning rate to settle a
+                # policy that swings); each such resume is recorded in state["resumes"]
+                model = PPO.load(model_path, env=venv, device="cpu",
+                                 custom_objects={"learning_rate": settings.learning_rate, "ent_coef": settings.ent_coef,
+                                                 "n_epochs": settings.n_epochs, "batch_size": settings.batch_size})
+                state.setdefault("resumes", []).append(
+                    {"timesteps": state["timesteps"], "learning_rate": settings.learning_rate,
+                     "ent_coef": settings.ent_coef, "n_epochs": settings.n_epochs, "batch_size": settings.batch_size})
             else:
                 model = PPO("MlpPolicy", venv, n_steps=settings.n_steps, batch_size=settings.batch_size,
                             n_epochs=settings.n_epochs, learning_rate=settings.learning_rate, gamma=settings.gamma,

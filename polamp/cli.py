@@ -33,6 +33,7 @@ def _train(args: argparse.Namespace) -> int:
     from agents.train import TrainSettings, train
 
     settings = TrainSettings(n_envs=args.envs, batch_size=args.batch_size, n_epochs=args.epochs,
+                             learning_rate=args.learning_rate,
                              eval_every=args.eval_every, stage_budget=args.stage_budget, seed=args.seed,
                              stages=tuple(args.stages.split(",")), curriculum=not args.no_curriculum,
                              extra=json.loads(args.env_config), gamma=args.gamma, ent_coef=args.ent_coef,
@@ -94,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--batch-size", type=int, default=256, help="PPO minibatch")
     train.add_argument("--epochs", type=int, default=5, help="PPO epochs per rollout")
     train.add_argument("--gamma", type=float, default=0.99)
+    train.add_argument("--learning-rate", type=float, default=3e-4)
     train.add_argument("--ent-coef", type=float, default=0.0)
     train.add_argument("--normalize-reward", action="store_true", help="train on rewards scaled by VecNormalize")
     train.add_argument("--eval-every", type=int, default=500_000)
