@@ -25,6 +25,7 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.utils import ConstantSchedule
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 from tqdm.auto import tqdm
 
@@ -83,6 +84,9 @@ class TrainSettings:
     batch_size: int = 256
     n_epochs: int = 5
     learning_rate: float = 3e-4
+    # at the paper's tolerance 3e-4 made success swing 89 % -> 46 % within 1.5M steps, 1e-4 held
+    # 84-89 % (two runs of 2026-12-14), so the last tolerance step trains with this rate
+    final_learning_rate: float = 1e-4
     gamma: float = 0.99
     gae_lambda: float = 0.95
     ent_coef: float = 0.0
@@ -173,6 +177,8 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
                             device="cpu", verbose=0)
         else:
             model.set_env(venv)
+        rate = settings.final_learning_rate if state["tolerance"] == len(TOLERANCES) - 1 else settings.learning_rate
+        model.learning_rate, model.lr_schedule = rate, ConstantSchedule(rate)
         started = time.time()
         model.learn(settings.eval_every, reset_num_timesteps=False, tb_log_name="ppo",
                     callback=_Progress(settings.eval_every, f"{current.name} tol {tolerance[0]:.1f} m"))
@@ -180,7 +186,7 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
         result = _validate(model, current, settings, tolerance)
         final = result if state["tolerance"] == len(TOLERANCES) - 1 else _validate(model, current, settings, TOLERANCES[-1])
         state["wall"] += time.time() - started
-        entry = {"timesteps": state["timesteps"], "stage": current.name, "tolerance": tolerance[0],
+        entry = {"timesteps": state["timesteps"], "stage": current.name, "tolerance": tolerance[0], "learning_rate": rate,
                  "success": result.success_rate, "collision": result.collision_rate, "timeout": result.timeout_rate,
                  "success_paper_tolerance": final.success_rate, "wall": state["wall"],
                  "train_return": _mean(model.ep_info_buffer, "r"), "train_success": _mean(model.ep_info_buffer, "is_success")}

@@ -65,3 +65,11 @@ def test_short_training_improves_the_return(tmp_path):
     settings_more = TrainSettings(**{**vars(settings), "stage_budget": 122_880})
     state2 = train(tmp_path / "run", settings_more, log=lambda *a: None)
     assert state2["timesteps"] >= state["timesteps"] + 40_960
+
+
+def test_shipped_checkpoint_steers_the_empty_stage():
+    """The policy shipped with the package, on 100 fixed empty-stage validation tasks (never
+    trained on: the training tasks come from another seed), at the paper's tolerance."""
+    model = load_policy(None, *env_config.spaces(env_config.default_config()))
+    result = evaluate(sb3_policy(model), empty_tasks("empty-val", 100, 2026), {"border": False})
+    assert result.success_rate >= 0.8, result
