@@ -77,8 +77,10 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], task_set, config: dict 
         done_now = running & info["is_success"]
         time_to_goal[done_now] = (steps_before[done_now] + 1) * dt
     succeeded = outcome == 1
+    names = [s.name for s in scenes]
+    default_name = ",".join(names) if len(names) <= 3 else f"{names[0]} ... {names[-1]} ({len(names)} sets)"
     return Evaluation(
-        task_set=name or (task_set if isinstance(task_set, str) else ",".join(s.name for s in scenes)),
+        task_set=name or default_name,
         tasks=n,
         success_rate=float(succeeded.mean()),
         collision_rate=float((outcome == 2).mean()),
