@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 
-import gymnasium as gym
 import numba
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv

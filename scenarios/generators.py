@@ -20,7 +20,7 @@ from typing import Sequence
 import numpy as np
 
 from scenarios.geometry import car_rect, corners_of, hits_any, inside_map, rects_overlap
-from scenarios.kinematics import CarShape, VehicleLimits, center_pose, footprint, rear_axle_pose, rollout, step, wrap_angle
+from scenarios.kinematics import CarShape, VehicleLimits, footprint, rear_axle_pose, rollout, step, wrap_angle
 from scenarios.scene import Box, NPCScript, Scene, Task
 
 MAX_TRIES = 100_000

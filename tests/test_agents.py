@@ -1,7 +1,6 @@
 """Evaluation metrics against scripted policies; checkpoints with wrong spaces are refused;
 a short PPO run on the batched env improves the return."""
 
-import math
 
 import gymnasium as gym
 import numpy as np

@@ -1,6 +1,5 @@
 """Scene files: round trips, and every kind of bad input names the file, the key and the problem."""
 
-import gzip
 import json
 import math
 
