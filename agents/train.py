@@ -181,7 +181,7 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
         model.learning_rate, model.lr_schedule = rate, ConstantSchedule(rate)
         started = time.time()
         model.learn(settings.eval_every, reset_num_timesteps=False, tb_log_name="ppo",
-                    callback=_Progress(settings.eval_every, f"{current.name} tol {tolerance[0]:.1f} m"))
+                    callback=_Progress(settings.eval_every, f"{current.name} tol {tolerance[0]:g} m"))
         state["timesteps"] = int(model.num_timesteps)
         result = _validate(model, current, settings, tolerance)
         final = result if state["tolerance"] == len(TOLERANCES) - 1 else _validate(model, current, settings, TOLERANCES[-1])
@@ -195,7 +195,7 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
             if entry[key] is not None:
                 model.logger.record(f"eval/{key}", entry[key])
         model.logger.dump(state["timesteps"])
-        log(f"[{current.name}] {state['timesteps']:,} steps, tol {tolerance[0]:.1f} m: val success {result.success_rate:.1%} "
+        log(f"[{current.name}] {state['timesteps']:,} steps, tol {tolerance[0]:g} m: val success {result.success_rate:.1%} "
             f"(collisions {result.collision_rate:.1%}), at 0.3 m {final.success_rate:.1%}, {state['wall'] / 60:.1f} min")
         best = state.setdefault("best", {}).get(current.name)
         if best is None or final.success_rate > best["success_paper_tolerance"]:
