@@ -154,10 +154,12 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
     else:
         state = {"stage": 0, "tolerance": 0, "timesteps": 0, "stage_start": 0, "wall": 0.0, "history": [],
                  "stages": [], "settings": {k: v for k, v in vars(settings).items()}}
+    # the run keeps the tolerance schedule it started with, even if TOLERANCES changes later
+    tolerances = [tuple(t) for t in state.setdefault("tolerances", [list(t) for t in TOLERANCES])]
     model = None
     while state["stage"] < len(names):
         current = stage(names[state["stage"]], settings.n_empty_tasks)
-        tolerance = TOLERANCES[state["tolerance"]]
+        tolerance = tolerances[state["tolerance"]]
         venv = _env(current, settings, tolerance, settings.seed + state["timesteps"])
         if model is None:
             if model_path.exists():
@@ -177,14 +179,14 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
                             device="cpu", verbose=0)
         else:
             model.set_env(venv)
-        rate = settings.final_learning_rate if state["tolerance"] == len(TOLERANCES) - 1 else settings.learning_rate
+        rate = settings.final_learning_rate if state["tolerance"] == len(tolerances) - 1 else settings.learning_rate
         model.learning_rate, model.lr_schedule = rate, ConstantSchedule(rate)
         started = time.time()
         model.learn(settings.eval_every, reset_num_timesteps=False, tb_log_name="ppo",
                     callback=_Progress(settings.eval_every, f"{current.name} tol {tolerance[0]:g} m"))
         state["timesteps"] = int(model.num_timesteps)
         result = _validate(model, current, settings, tolerance)
-        final = result if state["tolerance"] == len(TOLERANCES) - 1 else _validate(model, current, settings, TOLERANCES[-1])
+        final = result if state["tolerance"] == len(tolerances) - 1 else _validate(model, current, settings, tolerances[-1])
         state["wall"] += time.time() - started
         entry = {"timesteps": state["timesteps"], "stage": current.name, "tolerance": tolerance[0], "learning_rate": rate,
                  "success": result.success_rate, "collision": result.collision_rate, "timeout": result.timeout_rate,
@@ -203,7 +205,7 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
             model.save(run / f"best-{current.name}.zip")
             state["best"][current.name] = {"timesteps": state["timesteps"], "success_paper_tolerance": final.success_rate,
                                            "collision": final.collision_rate, "wall_min": round(state["wall"] / 60, 1)}
-        if state["tolerance"] < len(TOLERANCES) - 1 and result.success_rate >= GATE:
+        if state["tolerance"] < len(tolerances) - 1 and result.success_rate >= GATE:
             state["tolerance"] += 1
         spent = state["timesteps"] - state["stage_start"]
         done = final.success_rate >= current.target or (spent >= settings.stage_budget and final.success_rate >= GATE)
