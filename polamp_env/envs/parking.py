@@ -93,11 +93,12 @@ class PolampParkingEnv(AbstractEnv):
     def _reset(self) -> None:
         source = self.task_source
         extra = len(source.extra_npcs)
+        extra_poses = Traffic(source.extra_npcs, 1, self.limits, self.car).centers_at_step(0) if extra else None
 
         def free(scene: int, state: np.ndarray) -> bool:  # for sampled tasks: clear of everything at t = 0
             world = self._world_for(source.scenes[scene].size, source.boxes[scene], extra)
             if extra:
-                world.place_npcs(Traffic(source.extra_npcs, 1, self.limits, self.car).centers_at_step(0))
+                world.place_npcs(extra_poses)
             return self._is_free(world, state)
 
         scene_index, task = source.draw(self.np_random, free)
