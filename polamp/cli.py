@@ -3,6 +3,7 @@
     polamp video [--out episode.mp4] [--seed 0] [--scene NAME] [--steps 300]
     polamp train [--run runs/polamp] [--stages empty,static,dynamic] ...
     polamp evaluate [--checkpoint X.zip] [--tasks fragment0-val,...] [--json out.json]
+    polamp plan [--map map2] [--npcs 20] [--task 0] [--planner rrt|astar] [--out plan]
 """
 
 from __future__ import annotations
@@ -78,6 +79,47 @@ def _ship(args: argparse.Namespace) -> int:
     return 0
 
 
+def _plan(args: argparse.Namespace) -> int:
+    from planners.problem import PlanningError, Problem
+    from planners.search import policy_net
+
+    scene = args.map if args.npcs is None else f"{args.map}-dyn-{args.npcs}"
+    try:
+        problem = Problem.from_scene(scene, args.task)
+        policy = policy_net(args.checkpoint)
+    except (PlanningError, KeyError, ValueError) as exc:
+        print(f"polamp plan: {exc}", file=sys.stderr)
+        return 2
+    result = plan_query(problem, policy, args.planner, seed=args.seed, time_limit=args.time_limit,
+                        max_samples=args.max_samples, progress=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    print(json.dumps({"scene": scene, "task": args.task, "npcs": len(problem.npcs), **result.metrics()}, indent=2))
+    from planners.show import plot_plan, replay
+
+    written = [plot_plan(problem, result, args.out / "plan.png")]
+    result.to_json(problem, args.out / "plan.json")
+    written.append(args.out / "plan.json")
+    if result.success:
+        summary = replay(problem, result, args.out / "plan.mp4", progress=True)
+        written.append(args.out / "plan.mp4")
+        print(f"replayed in polamp-parking-v0: success {summary['is_success']}, collision {summary['is_collision']}, "
+              f"largest state difference {summary['largest_state_difference']:.2g}")
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0 if result.success else 1
+
+
+def plan_query(problem, policy, planner: str, **settings):
+    """Run the named planner ("rrt" or "astar") on ``problem``."""
+    from planners.astar import POLAMPAStar, AStarSettings
+    from planners.rrt import POLAMPRRT, RRTSettings
+
+    kinds = {"rrt": (POLAMPRRT, RRTSettings), "astar": (POLAMPAStar, AStarSettings)}
+    if planner not in kinds:
+        raise ValueError(f"planner must be one of {sorted(kinds)}, got {planner!r}")
+    cls, settings_cls = kinds[planner]
+    return cls(problem, policy, settings_cls(**settings)).plan()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="polamp", description="POLAMP: learned steering for kinodynamic planning")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -125,6 +167,20 @@ def main(argv: list[str] | None = None) -> int:
     ship.add_argument("--stage", default="empty")
     ship.add_argument("--command", required=True, help="the command that made the run (for the record)")
     ship.set_defaults(handler=_ship)
+    plan = sub.add_parser("plan", help="plan with POLAMP on a map with moving cars; write plan.png, plan.json, plan.mp4")
+    plan.add_argument("--map", default="map2", help="map1, map2 or map3 (default: map2)")
+    plan.add_argument("--npcs", type=int, default=20,
+                      help="moving cars: a shipped set of 0-70 in steps of 10, on map2 and map3 (default: 20)")
+    plan.add_argument("--static", dest="npcs", action="store_const", const=None,
+                      help="the map's static tasks, no moving cars (map1-3)")
+    plan.add_argument("--task", type=int, default=0, help="task index in the scene")
+    plan.add_argument("--planner", choices=("rrt", "astar"), default="rrt")
+    plan.add_argument("--seed", type=int, default=0)
+    plan.add_argument("--checkpoint", type=Path, default=None, help="SB3 .zip (default: the shipped policy)")
+    plan.add_argument("--time-limit", type=float, default=60.0, help="seconds of search")
+    plan.add_argument("--max-samples", type=int, default=1500, help="N_max")
+    plan.add_argument("--out", type=Path, default=Path("plan"), help="output folder")
+    plan.set_defaults(handler=_plan)
     args = parser.parse_args(argv)
     return args.handler(args)
 

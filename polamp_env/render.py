@@ -25,6 +25,7 @@ ROBOT_ARROW = (220, 30, 30)
 GOAL = (40, 170, 60)
 GOAL_ARROW = (0, 200, 220)
 BEAM = (255, 160, 40)
+PLAN = (150, 60, 200)
 TRACE = (60, 140, 60)
 TEXT = (20, 20, 20)
 EDGE = (60, 60, 60)
@@ -99,6 +100,9 @@ class Renderer:
             for angle, r in zip(env.lidar_angles(), env.lidar_ranges()):
                 canvas.line(center[:2], (center[0] + r * math.cos(angle), center[1] + r * math.sin(angle)), BEAM)
         canvas.car(env.goal, env.car, GOAL, GOAL_ARROW, width=2)
+        plan = getattr(env, "planned_path", None)  # a planner's path, set by whoever replays it
+        if plan is not None and len(plan) > 1:
+            canvas.polyline(plan, PLAN, width=2)
         if c["show_trajectories"]:
             canvas.polyline([s[:2] for s in env.trajectory], TRACE)
         for npc in env.traffic.states_at_step(env.steps):

@@ -1,0 +1,1 @@
+"""Global planners that stitch the learned steering policy into kinodynamic plans."""

@@ -1,0 +1,96 @@
+"""POLAMP-A* (paper, Alg. 2): A* over online motion primitives reached by RL-Steer.
+
+Expanding a state applies each of ``n_steering`` steering angles, spread over
+[-gamma_max, gamma_max], at speed ``speed`` for ``horizon`` seconds to get the desired end
+poses, and steers to all of them as one batch; arrivals are successors with cost g = time
+driven. States are compared on a grid of ``cell`` metres and ``heading_cell`` radians; a
+successor enters OPEN when it improves its cell's g. f = g + eps * h, h = distance / speed.
+The search ends as soon as a goal attempt (from any successor within D) succeeds.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planners.problem import Problem
+from planners.result import PlanResult
+from planners.search import Search, SearchSettings, policy_net
+from scenarios.kinematics import arc
+
+
+@dataclass
+class AStarSettings(SearchSettings):
+    max_samples: int = 1500      # N_max: expansions
+    n_steering: int = 7
+    speed: float = 2.0           # v of the primitives, m/s
+    horizon: float = 3.0         # H, s
+    epsilon: float = 2.0         # weight on h
+    cell: float = 1.0            # m
+    heading_cell: float = math.pi / 12
+
+
+class POLAMPAStar(Search):
+    name = "POLAMP-A*"
+
+    def __init__(self, problem: Problem, policy, settings: AStarSettings) -> None:
+        super().__init__(problem, policy, settings)
+        self.settings: AStarSettings = settings
+        g_max = problem.limits.gamma_max
+        self.steering = np.linspace(-g_max, g_max, settings.n_steering)
+
+    def primitives(self, node: int) -> np.ndarray:
+        """End poses (k, 5) of the primitives from ``node`` that leave the car free."""
+        s, origin = self.settings, self.tree.states[node]
+        k = len(self.steering)
+        x, y, theta = arc(np.full(k, origin[0]), np.full(k, origin[1]), np.full(k, origin[2]),
+                          np.full(k, s.speed), self.steering, s.horizon, self.problem.car.wheelbase)
+        ends = np.column_stack([x, y, (theta + math.pi) % (2 * math.pi) - math.pi, np.zeros(k), np.zeros(k)])
+        return ends[[self.problem.pose_is_free(e) for e in ends]]
+
+    def _key(self, state: np.ndarray) -> tuple[int, int, int]:
+        s = self.settings
+        return (int(math.floor(state[0] / s.cell)), int(math.floor(state[1] / s.cell)),
+                int(math.floor((state[2] + math.pi) / s.heading_cell)))
+
+    def _h(self, state: np.ndarray) -> float:
+        return math.hypot(*(state[:2] - self.problem.goal[:2])) / self.settings.speed
+
+    def _run(self) -> None:
+        s, tree = self.settings, self.tree
+        best = {self._key(tree.states[0]): 0.0}
+        open_list = [(s.epsilon * self._h(tree.states[0]), 0, 0)]
+        expansions = 0
+        while open_list and expansions < s.max_samples:
+            if self.out_of_time():
+                return
+            f, _, node = heapq.heappop(open_list)
+            if not tree.alive[node] or tree.cost[node] > best.get(self._key(tree.states[node]), math.inf):
+                continue  # pruned, or a better path to its cell was found since it was queued
+            expansions += 1
+            ends = self.primitives(node)
+            self.count_samples(len(ends))
+            if not len(ends):
+                continue
+            segments = self.steer_to_states([node] * len(ends), ends)
+            new = []
+            for segment in segments:
+                if not segment.reached:
+                    continue
+                g = tree.cost[node] + len(segment.controls) * self.problem.dt
+                key = self._key(segment.end)
+                if g < best.get(key, math.inf):
+                    best[key] = g
+                    child = tree.add(node, segment, cost=g)
+                    new.append(child)
+                    heapq.heappush(open_list, (g + s.epsilon * self._h(segment.end), child, child))
+            if new and self.try_goal(new):
+                return
+
+
+def plan_astar(problem: Problem, policy=None, **settings) -> PlanResult:
+    """POLAMP-A* on ``problem``; ``settings`` are AStarSettings fields."""
+    return POLAMPAStar(problem, policy_net(policy), AStarSettings(**settings)).plan()

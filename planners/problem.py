@@ -1,0 +1,107 @@
+"""A planning query: a map, a start, a goal and the moving cars, checked before any search.
+
+The query owns what every planner and the steer read: the batched env that holds the
+scene's arrays (static rectangles, map size, car model) and the NPCs' body-centre poses at
+every step of the planning horizon, ``Obs(t)`` as one table the compiled steer indexes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+import scenarios
+from polamp_env import config as env_config
+from polamp_env.batched import BatchedParkingEnv
+from polamp_env.tasks import ConfigError
+from polamp_env.traffic import Traffic
+from scenarios.scene import NPCScript, Scene, Task
+
+
+class PlanningError(ValueError):
+    """A query no planner can take: a start or goal in collision or off the map, a bad option."""
+
+
+@dataclass
+class Problem:
+    """``start`` and ``goal`` are rear-axle states (x, y, theta, v, gamma) on ``scene``'s map."""
+
+    scene: Scene
+    start: np.ndarray
+    goal: np.ndarray
+    npcs: tuple[NPCScript, ...] = ()
+    horizon: float = 300.0      # s: NPC poses are known (and plans may last) this long
+    config: dict | None = None  # env config overrides (car, limits, lidar); the map comes from ``scene``
+
+    def __post_init__(self) -> None:
+        self.start = _state(self.start, "start")
+        self.goal = _state(self.goal, "goal")
+        self.npcs = tuple(self.npcs)
+        if not (math.isfinite(self.horizon) and self.horizon > 0):
+            raise PlanningError(f"horizon must be a positive number of seconds, got {self.horizon!r}")
+        bare = Scene(self.scene.name, self.scene.size, self.scene.boxes, (), self.scene.control_period)
+        overrides = dict(self.config or {})
+        if "scene" in overrides:
+            raise PlanningError("give the map as Problem.scene, not in config")
+        try:
+            self.env_config = env_config.resolve(env_config.default_config(),
+                                                 {**overrides, "scene": bare, "border": True})
+        except ConfigError as exc:
+            raise PlanningError(str(exc)) from exc
+        # one env slot: its arrays are the scene the steer runs in, and its pose checks name problems
+        self.env = BatchedParkingEnv(1, self.env_config)
+        self.car, self.limits = self.env.car, self.env.limits
+        self.dt = self.limits.dt
+        self.horizon_steps = int(round(self.horizon / self.dt))
+        traffic = Traffic(self.npcs, self.scene.control_period, self.limits, self.car)
+        # (steps + 1, n_npcs, 3): contiguous per step, as the steer reads it
+        self.npc_centers = np.ascontiguousarray(traffic.centers_until(self.horizon_steps).transpose(1, 0, 2))
+        self.traffic = traffic
+        for state, what in ((self.start, "start"), (self.goal, "goal")):
+            problem = self.env._pose_problem(0, state)
+            if problem:
+                raise PlanningError(f"the {what} {np.round(state[:3], 3).tolist()} puts the car {problem}")
+        if len(self.npcs):
+            problem = self.env._pose_problem(0, self.start, self.npc_centers[0])
+            if problem:
+                raise PlanningError(f"the start {np.round(self.start[:3], 3).tolist()} puts the car {problem}")
+
+    @classmethod
+    def from_scene(cls, scene: str | Scene, task: int = 0, npcs: bool = True, **kwargs) -> Problem:
+        """Task ``task`` of a shipped scene (by name) or a Scene, with its moving cars."""
+        scene = scenarios.load(scene) if isinstance(scene, str) else scene
+        if not scene.tasks:
+            raise PlanningError(f"scene {scene.name!r} has no tasks; build a Problem with start and goal")
+        if not 0 <= task < len(scene.tasks):
+            raise PlanningError(f"scene {scene.name!r} has tasks 0..{len(scene.tasks) - 1}, not {task}")
+        t: Task = scene.tasks[task]
+        return cls(scene, t.start, t.goal, t.npcs if npcs else (), **kwargs)
+
+    @property
+    def size(self) -> tuple[float, float]:
+        return self.scene.size
+
+    def pose_is_free(self, state: np.ndarray) -> bool:
+        """The car at ``state`` is inside the map and off every static box (moving cars ignored)."""
+        return self.env._pose_problem(0, np.asarray(state, dtype=np.float64)) is None
+
+    def npc_poses_at_steps(self, steps: np.ndarray) -> np.ndarray:
+        """Body-centre poses ``(n_npcs, len(steps), 3)`` of every NPC at the given step indices."""
+        steps = np.asarray(steps, dtype=np.int64)
+        if len(steps) and steps.max() > self.horizon_steps:
+            self.traffic.states_at_step(int(steps.max()))
+            return self.traffic.centers_until(int(steps.max()))[:, steps]
+        return self.npc_centers[steps].transpose(1, 0, 2)
+
+
+def _state(value, what: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64).reshape(-1)
+    if arr.shape == (3,):
+        arr = np.concatenate([arr, [0.0, 0.0]])
+    if arr.shape != (5,):
+        raise PlanningError(f"the {what} must be (x, y, theta) or (x, y, theta, v, gamma), got {np.shape(value)}")
+    if not np.all(np.isfinite(arr)):
+        raise PlanningError(f"the {what} must be finite, got {arr.tolist()}")
+    return arr

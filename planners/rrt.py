@@ -1,0 +1,137 @@
+"""POLAMP-RRT (paper, Alg. 1): a time-stamped RRT whose edges are RL-Steer rollouts.
+
+Each iteration draws a free random position, takes the ``n_neighbors`` nearest tree states
+that face it, extends each towards it by at most ``extend_radius`` and steers all of them as
+one batch; the nearest one that arrives joins the tree (the paper tries them in turn until
+one is built), and if it lies within D of the goal the goal is attempted from it.
+
+The steer drives forwards only and learned to reach states ahead of it, so "nearest" weighs
+the turn a node needs to face the sample, and an extension's target is the end of the circle
+that leaves the node tangentially through the extended point (heading = node heading + twice
+the bearing): measured on open ground, the shipped-stage policies reach such 10 m targets in
+99-100 % of tries against 16-82 % for a heading drawn near the bearing. With probability
+``goal_bias`` the sample lies in the goal's approach cone (behind the goal, facing it), which
+grows states from which the goal attempt can succeed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planners.problem import Problem
+from planners.result import PlanResult
+from planners.search import Search, SearchSettings, policy_net
+
+
+def _wrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+@dataclass
+class RRTSettings(SearchSettings):
+    max_samples: int = 1500       # N_max
+    n_neighbors: int = 5          # N_nbs
+    extend_radius: float = 10.0   # R_ext, m
+    goal_bias: float = 0.1        # share of samples drawn in the goal's approach cone
+    max_bearing: float = math.pi / 3   # a neighbour must face the sample within this
+    heading_weight: float = 4.33  # m per rad of turning in the nearest metric (the least turning radius)
+    # the circle to a target must be this many times the least turning radius: steering
+    # takes 2 s from straight to full lock, so the car cannot turn its tightest from rest
+    turn_margin: float = 1.5
+    # keep every neighbour's arrival (they were steered in one batch anyway), not only the nearest
+    keep_all: bool = True
+
+
+class POLAMPRRT(Search):
+    name = "POLAMP-RRT"
+
+    def __init__(self, problem: Problem, policy, settings: RRTSettings) -> None:
+        super().__init__(problem, policy, settings)
+        self.settings: RRTSettings = settings
+
+    def random_pose(self) -> np.ndarray:
+        """A pose where the car fits: uniform over the map, or (with probability goal_bias)
+        5-25 m behind the goal within 30 deg of its axis, with the goal's heading."""
+        w, h = self.problem.size
+        goal = self.problem.goal
+        for _ in range(1000):
+            if self.rng.uniform() < self.settings.goal_bias:
+                back, side = self.rng.uniform(5, 25), self.rng.uniform(-math.pi / 6, math.pi / 6)
+                direction = goal[2] + math.pi + side
+                pose = np.array([goal[0] + back * math.cos(direction), goal[1] + back * math.sin(direction), goal[2], 0, 0])
+            else:
+                pose = np.array([self.rng.uniform(0, w), self.rng.uniform(0, h), self.rng.uniform(-math.pi, math.pi), 0, 0])
+            if self.problem.pose_is_free(pose):
+                return pose
+        raise RuntimeError("1000 random poses in a row put the car in an obstacle; is the map full?")
+
+    def nearest(self, target: np.ndarray) -> np.ndarray:
+        """Up to N_nbs alive nodes facing ``target``, by distance plus the turn to face it."""
+        tree, s = self.tree, self.settings
+        alive = np.flatnonzero(tree.alive[:tree.size])
+        delta = target[:2] - tree.states[alive, :2]
+        distance = np.hypot(delta[:, 0], delta[:, 1])
+        turn = np.abs(_wrap(np.arctan2(delta[:, 1], delta[:, 0]) - tree.states[alive, 2]))
+        facing = (turn <= s.max_bearing) & (distance > 1.0)
+        alive, metric = alive[facing], (distance + s.heading_weight * turn)[facing]
+        return alive[np.argsort(metric, kind="stable")[:s.n_neighbors]]
+
+    def extend(self, node: int, target: np.ndarray) -> np.ndarray:
+        """At most R_ext towards ``target``, heading as the tangent circle through it arrives."""
+        origin = self.tree.states[node]
+        delta = target[:2] - origin[:2]
+        bearing = math.atan2(delta[1], delta[0])
+        step = min(float(np.hypot(*delta)), self.settings.extend_radius)
+        heading = origin[2] + 2 * _wrap(bearing - origin[2])
+        return np.array([origin[0] + step * math.cos(bearing), origin[1] + step * math.sin(bearing),
+                         _wrap(heading), 0.0, 0.0])
+
+    def reachable(self, node: int, target: np.ndarray) -> bool:
+        """The tangent circle from ``node`` to ``target`` is wide enough and clear of static boxes."""
+        origin, car = self.tree.states[node], self.problem.car
+        delta = target[:2] - origin[:2]
+        distance, bearing = float(np.hypot(*delta)), _wrap(math.atan2(delta[1], delta[0]) - origin[2])
+        least_radius = car.wheelbase / math.tan(self.problem.limits.gamma_max) * self.settings.turn_margin
+        if distance < 2 * least_radius * abs(math.sin(bearing)):
+            return False
+        n = max(int(distance), 1)
+        for k in range(1, n + 1):  # poses on the circle, about 1 m apart, the last one the target
+            f = k / n
+            chord, heading = distance * math.sin(bearing * f) / math.sin(bearing) if abs(bearing) > 1e-9 else distance * f, origin[2] + bearing * f
+            point = origin[:2] + chord * np.array([math.cos(heading), math.sin(heading)])
+            if not self.problem.pose_is_free(np.array([point[0], point[1], origin[2] + 2 * bearing * f, 0, 0])):
+                return False
+        return True
+
+    def _run(self) -> None:
+        tree = self.tree
+        for _ in range(self.settings.max_samples):
+            if self.out_of_time():
+                return
+            target = self.random_pose()
+            self.count_samples(1)
+            nodes, goals = [], []
+            for node in self.nearest(target):
+                goal = self.extend(int(node), target)
+                if self.reachable(int(node), goal):
+                    nodes.append(int(node))
+                    goals.append(goal)
+            if not nodes:
+                continue
+            added = []
+            for node, segment in zip(nodes, self.steer_to_states(nodes, np.array(goals))):
+                if segment.reached:
+                    added.append(tree.add(node, segment))
+                    if not self.settings.keep_all:
+                        break
+            if added and self.try_goal(added):
+                return
+
+
+def plan_rrt(problem: Problem, policy=None, **settings) -> PlanResult:
+    """POLAMP-RRT on ``problem`` with ``policy`` (PolicyNet, SB3 model, checkpoint path, or None
+    for the shipped one); ``settings`` are RRTSettings fields."""
+    return POLAMPRRT(problem, policy_net(policy), RRTSettings(**settings)).plan()

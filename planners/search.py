@@ -1,0 +1,213 @@
+"""What POLAMP-RRT and POLAMP-A* share: the time-stamped tree, the goal attempt within D,
+the time budget, and the rule that a plan is returned only once the verifier passes it.
+
+Every node carries the step at which the car reaches it, so RL-Steer from that node sees the
+moving cars where they will be then. When the verifier rejects a path (the steer checks
+collisions at the stamps; the verifier also between them), the first offending edge and
+everything below it leave the tree, and the search goes on.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from planners.problem import PlanningError, Problem
+from planners.result import PlanResult, stitch
+from planners.steer import PolicyNet, RLSteer, Segment
+from planners.verify import Car, Limits, verify
+
+
+def policy_net(policy=None) -> PolicyNet:
+    """A PolicyNet from a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the shipped one)."""
+    if isinstance(policy, PolicyNet):
+        return policy
+    if policy is None or isinstance(policy, (str, Path)):
+        from agents.policy import load_policy
+
+        return PolicyNet(load_policy(policy))
+    return PolicyNet(policy)
+
+
+class Tree:
+    """Nodes are (state, step, parent, segment from the parent); node 0 is the start."""
+
+    def __init__(self, start: np.ndarray, capacity: int = 1024) -> None:
+        self.states = np.zeros((capacity, 5))
+        self.steps = np.zeros(capacity, dtype=np.int64)
+        self.parents = np.full(capacity, -1, dtype=np.int64)
+        self.cost = np.zeros(capacity)
+        self.alive = np.zeros(capacity, dtype=bool)
+        self.segments: list[Segment | None] = [None]
+        self.states[0], self.alive[0] = start, True
+        self.size = 1
+
+    def add(self, parent: int, segment: Segment, cost: float = 0.0) -> int:
+        if self.size == len(self.states):
+            for name in ("states", "steps", "parents", "cost", "alive"):
+                arr = getattr(self, name)
+                setattr(self, name, np.concatenate([arr, np.zeros_like(arr)]))
+        i = self.size
+        self.states[i], self.steps[i], self.parents[i] = segment.end, segment.last_step, parent
+        self.cost[i], self.alive[i] = cost, True
+        self.segments.append(segment)
+        self.size += 1
+        return i
+
+    def path(self, node: int) -> list[Segment]:
+        segments = []
+        while node > 0:
+            segments.append(self.segments[node])
+            node = int(self.parents[node])
+        return segments[::-1]
+
+    def path_nodes(self, node: int) -> list[int]:
+        nodes = []
+        while node > 0:
+            nodes.append(node)
+            node = int(self.parents[node])
+        return nodes[::-1]
+
+    def prune(self, node: int) -> None:
+        """Drop ``node`` and its descendants (they hang off an edge the verifier rejected)."""
+        dead = {node}
+        for i in range(node + 1, self.size):  # children always come after their parents
+            if int(self.parents[i]) in dead:
+                dead.add(i)
+        self.alive[list(dead)] = False
+
+    def edges(self) -> list[np.ndarray]:
+        return [s.states[:, :2].astype(np.float32) for s in self.segments[1:] if s is not None]
+
+
+@dataclass
+class SearchSettings:
+    """Shared by both planners (paper, sec. V): D = 30 m, success within 0.5 m and pi/18."""
+
+    goal_distance: float = 30.0             # D: attempt the goal from states this close
+    tolerance: tuple[float, float] = (0.5, math.pi / 18)
+    # an intermediate state is wherever the steer arrives, so it only has to get near its target
+    node_tolerance: tuple[float, float] = (1.0, math.radians(20))
+    steer_steps: int | None = None           # RL-Steer step limit towards the goal (default: the env's max_steps)
+    node_steps: int = 80                     # ... and towards an intermediate state
+    # the goal is attempted from states that face it within goal_cone[0] (rad) and whose
+    # heading is within goal_cone[1] of the goal's: where the policy reaches 50-95 % of 15-30 m
+    # goals on open ground (None: from every state within D, as the paper says; slower)
+    goal_cone: tuple[float, float] | None = (math.pi / 4, 1.2)
+    time_limit: float | None = 60.0          # s of wall time; None for no limit
+    seed: int = 0
+    progress: bool = False
+
+
+class Search:
+    """One query's search state; subclasses grow the tree (``_run``)."""
+
+    name = "search"
+
+    def __init__(self, problem: Problem, policy: PolicyNet, settings: SearchSettings) -> None:
+        if settings.time_limit is not None and not (settings.time_limit >= 0 and math.isfinite(settings.time_limit)):
+            raise PlanningError(f"time_limit must be >= 0 seconds or None, got {settings.time_limit!r}")
+        if not settings.goal_distance > 0:
+            raise PlanningError(f"goal_distance must be positive, got {settings.goal_distance!r}")
+        self.problem, self.settings = problem, settings
+        self.steer = RLSteer(policy, problem, settings.tolerance, settings.steer_steps)
+        self.rng = np.random.default_rng(settings.seed)
+        self.tree = Tree(problem.start)
+        self.samples = 0
+        self.rejected: list[str] = []
+        self.found: tuple[list[Segment], np.ndarray, list[str]] | None = None
+        self._started = time.perf_counter()
+        self._bar = tqdm(desc=self.name, unit="sample", disable=not settings.progress, leave=False)
+
+    # ------------------------------------------------------------ shared steps
+    def out_of_time(self) -> bool:
+        limit = self.settings.time_limit
+        return limit is not None and time.perf_counter() - self._started >= limit
+
+    def count_samples(self, n: int) -> None:
+        self.samples += n
+        self._bar.update(n)
+
+    def steer_to_states(self, nodes: list[int], targets: np.ndarray) -> list[Segment]:
+        """RL-Steer from tree ``nodes`` to intermediate ``targets``, as one batch."""
+        s = self.settings
+        return self.steer.steer(self.tree.states[nodes], self.tree.steps[nodes], targets, s.node_tolerance, s.node_steps)
+
+    def try_goal(self, nodes: list[int]) -> bool:
+        """Steer to the goal from every node within D of it (one batch); keep the first verified plan."""
+        tree, goal = self.tree, self.problem.goal
+        near = [i for i in nodes if tree.alive[i] and self._goal_in_reach(tree.states[i])]
+        if not near:
+            return False
+        segments = self.steer.steer(tree.states[near], tree.steps[near], np.repeat(goal[None], len(near), 0))
+        for node, segment in zip(near, segments):
+            if segment.reached and tree.alive[node] and self._accept(node, segment):
+                return True
+        return False
+
+    def _goal_in_reach(self, state: np.ndarray) -> bool:
+        goal, cone = self.problem.goal, self.settings.goal_cone
+        delta = goal[:2] - state[:2]
+        if math.hypot(*delta) > self.settings.goal_distance:
+            return False
+        if cone is None:
+            return True
+        bearing = abs(_wrap(math.atan2(delta[1], delta[0]) - state[2]))
+        return bearing <= cone[0] and abs(_wrap(goal[2] - state[2])) <= cone[1]
+
+    def _accept(self, node: int, goal_segment: Segment) -> bool:
+        """Verify the path start -> node -> goal; on a fault prune the edge it lies on."""
+        path = self.tree.path(node) + [goal_segment]
+        traj = stitch(path, self.problem.dt)
+        result = verify_trajectory(traj, self.problem, self.settings.tolerance)
+        if result.ok:
+            self.found = (path, traj, result.problems)
+            return True
+        self.rejected.append(result.problems[0])
+        row, owners = result.first_bad_row or 0, self.tree.path_nodes(node)
+        lengths = np.cumsum([len(s.controls) for s in path])
+        edge = int(np.searchsorted(lengths, max(row, 1), side="left"))
+        if edge < len(owners):
+            self.tree.prune(owners[edge])
+        return False
+
+    def plan(self) -> PlanResult:
+        try:
+            if self.settings.time_limit != 0 and not self.try_goal([0]):
+                self._run()
+        finally:
+            self._bar.close()
+        runtime = time.perf_counter() - self._started
+        common = dict(planner=self.name, samples=self.samples, rollouts=self.steer.rollouts, runtime=runtime,
+                      tree=self.tree.edges())
+        if self.found is not None:
+            path, traj, _ = self.found
+            return PlanResult(success=True, trajectory=traj, time_to_reach=float(traj[-1, 0]),
+                              message=f"reached the goal ({len(path)} edges)", verification=[], **common)
+        why = "time budget spent" if self.out_of_time() else "no plan within the sample limit"
+        if self.rejected:
+            why += f"; {len(self.rejected)} paths failed verification, the first: {self.rejected[0]}"
+        return PlanResult(success=False, trajectory=np.zeros((0, 8)), time_to_reach=None, message=why, **common)
+
+    def _run(self) -> None:
+        raise NotImplementedError
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def verify_trajectory(traj: np.ndarray, problem: Problem, tolerance=(0.5, math.pi / 18)):
+    """The independent verifier on ``traj``, fed plain numbers from ``problem``."""
+    steps = np.rint(traj[:, 0] / problem.dt).astype(np.int64)
+    npcs = problem.npc_poses_at_steps(steps) if len(problem.npcs) else np.zeros((0, len(traj), 3))
+    c, lim = problem.car, problem.limits
+    return verify(traj, problem.size, problem.scene.box_array(), npcs, problem.goal,
+                  Car(c.length, c.width, c.wheelbase, c.rear_overhang),
+                  Limits(lim.a_max, lim.omega_max, lim.v_min, lim.v_max, lim.gamma_max, lim.dt),
+                  problem.start, tolerance)

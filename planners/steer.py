@@ -1,0 +1,209 @@
+"""RL-Steer (paper, "POLAMP"): roll the learned policy from a tree state towards a target
+state against the obstacles' known poses ``Obs(t + k dt)``.
+
+Planning calls the steer thousands of times, a few candidates at a time, so one call steers
+a whole batch in compiled code: the observation, collision and car kernels are the batched
+env's own (so a rollout here is exactly an episode of the env, started at a later time), and
+the policy's MLP runs inside the same loop from weights copied out of the SB3 checkpoint.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numba.typed import List
+
+from polamp_env import dynamics
+from polamp_env.batched import RECT, _car_rect, _collides, _observe
+from planners.problem import PlanningError, Problem
+
+# outcome codes of one rollout
+REACHED, COLLISION, TIMEOUT, HORIZON = 0, 1, 2, 3
+OUTCOMES = ("reached", "collision", "timeout", "horizon")
+_ACTIVATIONS = {"Tanh": 0, "ReLU": 1}
+
+
+class PolicyNet:
+    """The deterministic action of an SB3 PPO ``MlpPolicy`` as plain arrays.
+
+    ``act(obs)`` equals ``model.predict(obs, deterministic=True)`` (the tests hold it to 1e-5);
+    the steer runs the same layers inside its compiled loop.
+    """
+
+    def __init__(self, model) -> None:
+        import torch.nn as nn
+        from stable_baselines3.common.torch_layers import FlattenExtractor
+
+        policy = model.policy
+        if not isinstance(getattr(policy, "pi_features_extractor", policy.features_extractor), FlattenExtractor):
+            raise PlanningError("RL-Steer needs an MlpPolicy (flat observation); this checkpoint has "
+                                f"{type(policy.features_extractor).__name__}")
+        if getattr(policy, "squash_output", False):
+            raise PlanningError("RL-Steer needs a Gaussian PPO policy without squashed output")
+        layers = [m for m in policy.mlp_extractor.policy_net] + [policy.action_net]
+        weights, biases, activations = [], [], []
+        for module in layers:
+            if isinstance(module, nn.Linear):
+                weights.append(module.weight.detach().double().numpy().copy())
+                biases.append(module.bias.detach().double().numpy().copy())
+                activations.append(-1)  # identity unless an activation module follows
+            elif type(module).__name__ in _ACTIVATIONS and activations:
+                activations[-1] = _ACTIVATIONS[type(module).__name__]
+            else:
+                raise PlanningError(f"RL-Steer cannot run a policy layer {type(module).__name__} "
+                                    f"(supported: Linear, {', '.join(_ACTIVATIONS)})")
+        self.weights, self.biases = List(weights), List(biases)
+        self.activations = np.array(activations, dtype=np.int64)
+        self.n_inputs = weights[0].shape[1]
+        self.n_actions = weights[-1].shape[0]
+        self.observation_space, self.action_space = model.observation_space, model.action_space
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions ``(n, 2)`` in [-1, 1] for observations ``(n, n_inputs)``."""
+        obs = np.atleast_2d(np.asarray(obs, dtype=np.float32))
+        out = np.empty((len(obs), self.n_actions))
+        for i in range(len(obs)):
+            _forward(obs[i].astype(np.float64), self.weights, self.biases, self.activations, out[i])
+        return out
+
+
+@numba.njit(cache=True, fastmath=True)  # fastmath lets the dot products vectorise (3x)
+def _forward(x, weights, biases, activations, out):
+    h = x
+    for layer in range(len(weights)):
+        w, b = weights[layer], biases[layer]
+        y = np.empty(w.shape[0])
+        for r in range(w.shape[0]):
+            acc = 0.0
+            for c in range(w.shape[1]):
+                acc += w[r, c] * h[c]
+            acc += b[r]
+            if activations[layer] == 0:
+                acc = math.tanh(acc)
+            elif activations[layer] == 1:
+                acc = max(acc, 0.0)
+            y[r] = acc
+        h = y
+    for k in range(out.shape[0]):
+        out[k] = min(max(h[k], -1.0), 1.0)
+
+
+@numba.njit(cache=True)
+def _steer_batch(starts, first_steps, targets, max_steps, weights, biases, activations, static, lo, hi,
+                 npc_centers, geometry, width, height, offsets, max_range, p, tolerance, states, controls,
+                 lengths, outcomes):
+    """Roll every candidate out; ``states[i, :lengths[i] + 1]`` and ``controls[i, :lengths[i]]``."""
+    offset, hl, hw = geometry[0], geometry[1], geometry[2]
+    n_obs = offsets.shape[0] + 10
+    n_npcs = npc_centers.shape[1]
+    last_step = npc_centers.shape[0] - 1
+    obs32 = np.empty(n_obs, dtype=np.float32)
+    obs = np.empty(n_obs)
+    action = np.empty(2)
+    car = np.empty(RECT)
+    new, wanted = np.empty((1, 5)), np.empty((1, 2))
+    control = np.zeros(2)
+    for i in range(starts.shape[0]):
+        state = starts[i].copy()
+        state[3] = min(max(state[3], p[2]), p[3])
+        states[i, 0] = state
+        control[0], control[1] = 0.0, 0.0
+        heading0 = state[2]
+        outcomes[i], lengths[i] = TIMEOUT, max_steps
+        for k in range(max_steps):
+            now = first_steps[i] + k
+            if now + 1 > last_step:
+                outcomes[i], lengths[i] = HORIZON, k
+                break
+            _car_rect(state, offset, hl, hw, car)
+            _observe(state, targets[i], heading0, control, car, static, lo, hi, npc_centers[now], n_npcs, hl, hw,
+                     width, height, True, offsets, max_range, p, obs32)
+            for m in range(n_obs):
+                obs[m] = obs32[m]
+            _forward(obs, weights, biases, activations, action)
+            control[0], control[1] = action[0] * p[0], action[1] * p[1]
+            dynamics.step_into(state.reshape(1, 5), control[:1], control[1:], p, new, wanted)
+            state = new[0].copy()
+            states[i, k + 1] = state
+            controls[i, k, 0], controls[i, k, 1] = control[0], control[1]
+            _car_rect(state, offset, hl, hw, car)
+            if _collides(car, static, lo, hi, npc_centers[now + 1], n_npcs, hl, hw, width, height, True, True):
+                outcomes[i], lengths[i] = COLLISION, k + 1
+                break
+            distance = math.hypot(targets[i, 0] - state[0], targets[i, 1] - state[1])
+            if distance <= tolerance[0] and abs(dynamics._wrap(targets[i, 2] - state[2])) <= tolerance[1]:
+                outcomes[i], lengths[i] = REACHED, k + 1
+                break
+
+
+@dataclass
+class Segment:
+    """One rollout: ``states`` (n + 1, 5) from the start state, ``controls`` (n, 2) between them,
+    starting at step ``first_step`` of the plan's clock."""
+
+    states: np.ndarray
+    controls: np.ndarray
+    first_step: int
+    outcome: str
+
+    @property
+    def reached(self) -> bool:
+        return self.outcome == "reached"
+
+    @property
+    def last_step(self) -> int:
+        return self.first_step + len(self.controls)
+
+    @property
+    def end(self) -> np.ndarray:
+        return self.states[-1]
+
+
+class RLSteer:
+    """Steer batches of (start state, start step, target) with ``policy`` on ``problem``'s map.
+
+    A rollout succeeds when the car comes within ``tolerance`` (m, rad) of the target with no
+    collision (static boxes, the border, every NPC at its pose of that step), and fails on a
+    collision, after ``max_steps`` steps, or at the end of the NPC horizon.
+    """
+
+    def __init__(self, policy: PolicyNet, problem: Problem, tolerance: tuple[float, float] = (0.5, math.pi / 18),
+                 max_steps: int | None = None) -> None:
+        env = problem.env
+        if policy.n_inputs != env.single_observation_space.shape[0]:
+            raise PlanningError(f"the policy takes {policy.n_inputs} observations, the env gives "
+                                f"{env.single_observation_space.shape[0]}")
+        if not (tolerance[0] > 0 and tolerance[1] > 0):
+            raise PlanningError(f"steer tolerance must be positive, got {tolerance}")
+        self.policy, self.problem = policy, problem
+        self.tolerance = np.array(tolerance, dtype=np.float64)
+        self.max_steps = int(max_steps if max_steps is not None else problem.env_config["max_steps"])
+        self.rollouts = 0  # how many candidates were steered, for the planners' statistics
+
+    def steer(self, starts: np.ndarray, first_steps: np.ndarray, targets: np.ndarray,
+              tolerance: tuple[float, float] | None = None, max_steps: int | None = None) -> list[Segment]:
+        """One batch: ``starts`` and ``targets`` (n, 5), ``first_steps`` (n,) ints; ``tolerance``
+        and ``max_steps`` override the steer's own for this batch."""
+        starts = np.ascontiguousarray(starts, dtype=np.float64).reshape(-1, 5)
+        targets = np.ascontiguousarray(targets, dtype=np.float64).reshape(-1, 5)
+        first_steps = np.asarray(first_steps, dtype=np.int64).reshape(-1)
+        n = len(starts)
+        if n == 0:
+            return []
+        env, pr = self.problem.env, self.problem
+        limit = self.max_steps if max_steps is None else int(max_steps)
+        tol = self.tolerance if tolerance is None else np.array(tolerance, dtype=np.float64)
+        states = np.empty((n, limit + 1, 5))
+        controls = np.empty((n, limit, 2))
+        lengths = np.empty(n, dtype=np.int64)
+        outcomes = np.empty(n, dtype=np.int64)
+        _steer_batch(starts, first_steps, targets, limit, self.policy.weights, self.policy.biases,
+                     self.policy.activations, env._static, env._box_lo[0], env._box_hi[0], pr.npc_centers,
+                     env._geometry, env._sizes[0, 0], env._sizes[0, 1], env._offsets, env._range, env._params,
+                     tol, states, controls, lengths, outcomes)
+        self.rollouts += n
+        return [Segment(states[i, :lengths[i] + 1].copy(), controls[i, :lengths[i]].copy(), int(first_steps[i]),
+                        OUTCOMES[outcomes[i]]) for i in range(n)]
