@@ -36,7 +36,7 @@ setup(
         "tensorboard>=2.14",
     ],
     extras_require={
-        "test": ["pytest>=7"],
+        "test": ["pytest>=7", "nbclient>=0.9", "nbformat>=5.9", "ipykernel>=6.20"],
         "notebooks": ["jupyter>=1.0", "ipykernel>=6.20"],
         "ray": ["ray[tune]>=2.9"],
     },

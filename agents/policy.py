@@ -9,7 +9,9 @@ import numpy as np
 from stable_baselines3 import PPO
 
 CHECKPOINTS = Path(__file__).parent / "checkpoints"
-SHIPPED = CHECKPOINTS / "polamp_ppo.zip"
+SHIPPED = CHECKPOINTS / "polamp_ppo.zip"  # the empty stage (96 % at 0.3 m): the steer in open space
+# the static stage (90 % on the static fragments): the planners' default, since maps have boxes
+STATIC = CHECKPOINTS / "polamp_ppo_static.zip"
 
 
 class CheckpointError(ValueError):

@@ -24,13 +24,14 @@ from planners.verify import Car, Limits, verify
 
 
 def policy_net(policy=None) -> PolicyNet:
-    """A PolicyNet from a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the shipped one)."""
+    """A PolicyNet from a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the shipped
+    static-stage policy: the empty-stage one drives through boxes, 0/12 map tasks solved)."""
     if isinstance(policy, PolicyNet):
         return policy
     if policy is None or isinstance(policy, (str, Path)):
-        from agents.policy import load_policy
+        from agents.policy import STATIC, load_policy
 
-        return PolicyNet(load_policy(policy))
+        return PolicyNet(load_policy(STATIC if policy is None else policy))
     return PolicyNet(policy)
 
 

@@ -74,7 +74,10 @@ def _curves(args: argparse.Namespace) -> int:
 def _ship(args: argparse.Namespace) -> int:
     from agents.ship import ship
 
-    record = ship(args.run, args.stage, command=args.command)
+    from agents.policy import CHECKPOINTS, SHIPPED
+
+    out = SHIPPED if args.out is None else CHECKPOINTS / args.out
+    record = ship(args.run, args.stage, command=args.command, out=out)
     print(json.dumps(record["validation_of_this_file"], indent=2))
     return 0
 
@@ -166,6 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     ship.add_argument("--run", type=Path, required=True)
     ship.add_argument("--stage", default="empty")
     ship.add_argument("--command", required=True, help="the command that made the run (for the record)")
+    ship.add_argument("--out", default=None, help="file name under agents/checkpoints (default: polamp_ppo.zip)")
     ship.set_defaults(handler=_ship)
     plan = sub.add_parser("plan", help="plan with POLAMP on a map with moving cars; write plan.png, plan.json, plan.mp4")
     plan.add_argument("--map", default="map2", help="map1, map2 or map3 (default: map2)")
@@ -176,7 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     plan.add_argument("--task", type=int, default=0, help="task index in the scene")
     plan.add_argument("--planner", choices=("rrt", "astar"), default="rrt")
     plan.add_argument("--seed", type=int, default=0)
-    plan.add_argument("--checkpoint", type=Path, default=None, help="SB3 .zip (default: the shipped policy)")
+    plan.add_argument("--checkpoint", type=Path, default=None,
+                      help="SB3 .zip (default: the shipped static-stage policy, polamp_ppo_static.zip)")
     plan.add_argument("--time-limit", type=float, default=60.0, help="seconds of search")
     plan.add_argument("--max-samples", type=int, default=1500, help="N_max")
     plan.add_argument("--out", type=Path, default=Path("plan"), help="output folder")
