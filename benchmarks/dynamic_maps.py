@@ -1,0 +1,84 @@
+"""POLAMP-RRT and POLAMP-A* on Map2 and Map3 with 0-70 moving cars: SR, TTR and samples vs
+the number of NPCs (the paper's dynamic figure), as a table and a PNG.
+
+    python benchmarks/dynamic_maps.py [--repeats 10] [--counts 0,10,...,70]
+
+Each ``mapK-dyn-N`` scene holds 10 tasks (2 start-goal pairs x 5 NPC sets). RRT runs every
+task ``--repeats`` times, A* once. Results go to benchmarks/results/dynamic_maps.jsonl as they
+finish: rerun the same command to continue.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from planning import ROOT, fmt, machine_line, run_sweep, summarise, write_section
+
+MAPS = ("map2", "map3")
+PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=10, help="RRT seeds per task")
+    parser.add_argument("--counts", default="0,10,20,30,40,50,60,70")
+    parser.add_argument("--tasks", type=int, default=10)
+    parser.add_argument("--checkpoint", default=None)
+    parser.add_argument("--time-limit", type=float, default=60.0)
+    parser.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / "dynamic_maps.jsonl")
+    parser.add_argument("--figure", type=Path, default=ROOT / "docs" / "planning" / "dynamic_maps.png")
+    parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    args = parser.parse_args()
+    counts = [int(c) for c in args.counts.split(",")]
+    queries = [{"planner": p, "scene": f"{m}-dyn-{n}", "task": t, "seed": s, "map": m, "npcs": n}
+               for n in counts for m in MAPS for t in range(args.tasks) for p, _ in PLANNERS
+               for s in range(args.repeats if p == "rrt" else 1)]
+    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit)
+    lines = ["| map | NPCs | planner | queries | SR | TTR, s | samples | median runtime, s |",
+             "|---|---:|---|---:|---:|---:|---:|---:|"]
+    curves = {}
+    for m in MAPS:
+        for p, label in PLANNERS:
+            for n in counts:
+                s = summarise([r for r in rows if r["map"] == m and r["npcs"] == n and r["planner"] == p])
+                curves.setdefault((m, label), []).append((n, s))
+                lines.append(f"| {m} | {n} | {label} | {s['queries']} | {s['sr']:.1f} % | {fmt(s['ttr'], '.1f')} | "
+                             f"{fmt(s['samples'], '.0f')} | {fmt(s['median_runtime'], '.2f')} |")
+    table = "\n".join(lines)
+    print(table)
+    _figure(curves, args.figure)
+    cmd = f"python benchmarks/dynamic_maps.py --repeats {args.repeats} --counts {args.counts}"
+    write_section(args.out, "dynamic_maps", (
+        f"## Planning among moving cars (`{cmd}`)\n\n"
+        f"{args.tasks} tasks per point, RRT {args.repeats} seeds per task, A* once; time limit {args.time_limit:g} s; "
+        f"target: SR >= 92 % up to 50 NPCs. Figure: `{args.figure.relative_to(ROOT)}`. {machine_line()}.\n\n{table}\n"))
+
+
+def _figure(curves: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    for (m, label), points in curves.items():
+        n = [p[0] for p in points]
+        style = dict(marker="o", ls="-" if m == "map2" else "--", label=f"{label}, {m}")
+        axes[0].plot(n, [p[1]["sr"] for p in points], **style)
+        axes[1].plot(n, [p[1]["ttr"] if p[1]["ttr"] is not None else float("nan") for p in points], **style)
+        axes[2].plot(n, [p[1]["samples"] if p[1]["samples"] is not None else float("nan") for p in points], **style)
+    for ax, title in zip(axes, ("success rate, %", "time to reach, s", "samples")):
+        ax.set_xlabel("moving cars")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+    axes[0].axhline(92, color="0.5", lw=0.8, ls=":")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
