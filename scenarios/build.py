@@ -18,9 +18,9 @@ import numpy as np
 
 from scenarios import generators as gen
 from scenarios.geometry import car_rect, corners_of, hits_any, inside_map
-from scenarios.io import check_scene, read_authors_boxes, read_authors_tasks, write
+from scenarios.io import check_scene, read, read_authors_boxes, read_authors_tasks, write
 from scenarios.kinematics import CarShape, footprint
-from scenarios.scene import NPCScript, Scene, Task
+from scenarios.scene import Box, NPCScript, Scene, Task
 
 DATA = Path(__file__).parent / "data"
 SHAPE = CarShape()
@@ -156,10 +156,39 @@ def dynamic_map(name: str, reference: Path) -> Scene:
     return Scene(f"{name}-dyn", BIG, base.boxes, tuple(tasks), 10, meta)
 
 
+# 40 x 40 m windows of Map2 and Map3 (never seen in training) for the static-stage policy's
+# generalisation report: 6 per map, 20 tasks each drawn by the static stage's sampler
+WINDOW_ORIGINS = ((0.0, 0.0), (30.0, 0.0), (60.0, 0.0), (0.0, 20.0), (30.0, 20.0), (60.0, 20.0))
+WINDOW_TASKS = 20
+
+
+def window(big: Scene, k: int) -> Scene:
+    """Window ``k`` of an evaluation map: its boxes clipped to the 40 x 40 m square, shifted to
+    the window's frame, with seeded static-stage tasks (the sampler does not prove them solvable)."""
+    x0, y0 = WINDOW_ORIGINS[k]
+    w, h = FRAGMENT
+    boxes = []
+    for b in big.boxes:
+        if abs(math.sin(2 * b.theta)) > 1e-9:
+            raise ValueError(f"{big.name}: window() clips axis-aligned boxes only, got theta = {b.theta}")
+        half_x, half_y = (b.length / 2, b.width / 2) if abs(math.cos(b.theta)) > 0.5 else (b.width / 2, b.length / 2)
+        lo_x, hi_x = max(b.x - half_x, x0), min(b.x + half_x, x0 + w)
+        lo_y, hi_y = max(b.y - half_y, y0), min(b.y + half_y, y0 + h)
+        if hi_x - lo_x > 0.1 and hi_y - lo_y > 0.1:
+            boxes.append(Box((lo_x + hi_x) / 2 - x0, (lo_y + hi_y) / 2 - y0, 0.0, hi_x - lo_x, hi_y - lo_y))
+    rng = np.random.default_rng([int(big.name[-1]), k])
+    tasks = tuple(gen.sample_static_task(rng, boxes, FRAGMENT) for _ in range(WINDOW_TASKS))
+    meta = {"source": f"{big.name}, the 40 x 40 m window with origin ({x0:g}, {y0:g}); tasks by "
+                      "scenarios.generators.sample_static_task", "seed": [int(big.name[-1]), k],
+            "solvable": "not checked (the authors checked theirs with RRT-ES)"}
+    return Scene(f"{big.name}-window{k}", FRAGMENT, tuple(boxes), tasks, 10, meta)
+
+
 def _job(args) -> list[str]:
     kind, arg, reference = args
     scenes = {"big": lambda: [big_map(arg, reference)], "fragment": lambda: fragment(arg, reference),
-              "dynamic": lambda: [dynamic_map(arg, reference)]}[kind]()
+              "dynamic": lambda: [dynamic_map(arg, reference)],
+              "window": lambda: [window(read(DATA / f"{arg}.json"), k) for k in range(len(WINDOW_ORIGINS))]}[kind]()
     out = []
     for scene in scenes:
         check_scene(scene)
@@ -174,12 +203,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reference", type=Path, required=True, help="folder of the authors' files (with maps/)")
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--only", choices=["big", "fragment", "dynamic"], default=None)
+    parser.add_argument("--only", choices=["big", "fragment", "dynamic", "window"], default=None)
     args = parser.parse_args()
     DATA.mkdir(exist_ok=True)
     jobs = [("dynamic", "map2", args.reference), ("dynamic", "map3", args.reference)]
     jobs += [("big", i, args.reference) for i in range(3)]
     jobs += [("fragment", k, args.reference) for k in range(12)]
+    jobs += [("window", m, args.reference) for m in ("map2", "map3")]  # after "big": they read its files
     jobs = [j for j in jobs if args.only in (None, j[0])]
     with Pool(args.jobs) as pool:
         for names in pool.imap_unordered(_job, jobs):
