@@ -18,7 +18,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks.env_speed import write_section  # noqa: E402
 from planners.problem import Problem  # noqa: E402
-from planners.search import policy_net  # noqa: E402
+from planners.search import env_config_for, policy_net  # noqa: E402
 from polamp.cli import plan_query  # noqa: E402
 
 
@@ -39,7 +39,7 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | None, time_l
             key = (q["scene"], q["task"])
             if key not in problems:
                 problems.clear()  # one scene's tables at a time
-                problems[key] = Problem.from_scene(q["scene"], q["task"])
+                problems[key] = Problem.from_scene(q["scene"], q["task"], config=env_config_for(policy))
             result = plan_query(problems[key], policy, q["planner"], seed=q["seed"], time_limit=time_limit)
             metrics = result.metrics()
             row = {**q, "planner_name": metrics.pop("planner"), **metrics, "time_limit": time_limit}

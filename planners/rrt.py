@@ -69,33 +69,38 @@ class POLAMPRRT(Search):
         raise RuntimeError("1000 random poses in a row put the car in an obstacle; is the map full?")
 
     def nearest(self, target: np.ndarray) -> np.ndarray:
-        """Up to N_nbs alive nodes facing ``target``, by distance plus the turn to face it."""
+        """Up to N_nbs alive nodes closest to ``target``: distance plus the turn to face it."""
         tree, s = self.tree, self.settings
         alive = np.flatnonzero(tree.alive[:tree.size])
         delta = target[:2] - tree.states[alive, :2]
         distance = np.hypot(delta[:, 0], delta[:, 1])
         turn = np.abs(_wrap(np.arctan2(delta[:, 1], delta[:, 0]) - tree.states[alive, 2]))
-        facing = (turn <= s.max_bearing) & (distance > 1.0)
-        alive, metric = alive[facing], (distance + s.heading_weight * turn)[facing]
-        return alive[np.argsort(metric, kind="stable")[:s.n_neighbors]]
+        return alive[np.argsort(distance + s.heading_weight * turn, kind="stable")[:s.n_neighbors]]
+
+    def _least_radius(self) -> float:
+        car = self.problem.car
+        return car.wheelbase / math.tan(self.problem.limits.gamma_max) * self.settings.turn_margin
 
     def extend(self, node: int, target: np.ndarray) -> np.ndarray:
-        """At most R_ext towards ``target``, heading as the tangent circle through it arrives."""
-        origin = self.tree.states[node]
+        """R_ext (or less, to stop at the sample) along the circle that leaves ``node``
+        tangentially towards ``target``, its turn limited to ``max_bearing`` and its radius to
+        the car's; the target's heading is the circle's at that point."""
+        origin, s = self.tree.states[node], self.settings
         delta = target[:2] - origin[:2]
-        bearing = math.atan2(delta[1], delta[0])
-        step = min(float(np.hypot(*delta)), self.settings.extend_radius)
-        heading = origin[2] + 2 * _wrap(bearing - origin[2])
-        return np.array([origin[0] + step * math.cos(bearing), origin[1] + step * math.sin(bearing),
-                         _wrap(heading), 0.0, 0.0])
+        bearing = _wrap(math.atan2(delta[1], delta[0]) - origin[2])
+        clipped = min(max(bearing, -s.max_bearing), s.max_bearing)
+        step = min(float(np.hypot(*delta)) if clipped == bearing else s.extend_radius, s.extend_radius)
+        step = max(step, 2 * self._least_radius() * abs(math.sin(clipped)), 1.0)
+        direction = origin[2] + clipped
+        return np.array([origin[0] + step * math.cos(direction), origin[1] + step * math.sin(direction),
+                         _wrap(origin[2] + 2 * clipped), 0.0, 0.0])
 
     def reachable(self, node: int, target: np.ndarray) -> bool:
         """The tangent circle from ``node`` to ``target`` is wide enough and clear of static boxes."""
-        origin, car = self.tree.states[node], self.problem.car
+        origin = self.tree.states[node]
         delta = target[:2] - origin[:2]
         distance, bearing = float(np.hypot(*delta)), _wrap(math.atan2(delta[1], delta[0]) - origin[2])
-        least_radius = car.wheelbase / math.tan(self.problem.limits.gamma_max) * self.settings.turn_margin
-        if distance < 2 * least_radius * abs(math.sin(bearing)):
+        if distance < 2 * self._least_radius() * abs(math.sin(bearing)) - 1e-9:
             return False
         n = max(int(distance), 1)
         for k in range(1, n + 1):  # poses on the circle, about 1 m apart, the last one the target

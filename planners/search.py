@@ -35,6 +35,17 @@ def policy_net(policy=None) -> PolicyNet:
     return PolicyNet(policy)
 
 
+def env_config_for(policy: PolicyNet) -> dict:
+    """The env options a policy was trained with that its spaces reveal: reverse driving (its
+    speed feature's lower bound is v_min / v_max < 0). Plan with ``Problem(config=...)``."""
+    low = float(policy.observation_space.low[-4])
+    if low < 0:
+        from polamp_env.config import default_config
+
+        return {"reverse": True, "reverse_speed": -low * default_config()["limits"]["v_max"]}
+    return {}
+
+
 class Tree:
     """Nodes are (state, step, parent, segment from the parent); node 0 is the start."""
 

@@ -176,6 +176,11 @@ class RLSteer:
         if policy.n_inputs != env.single_observation_space.shape[0]:
             raise PlanningError(f"the policy takes {policy.n_inputs} observations, the env gives "
                                 f"{env.single_observation_space.shape[0]}")
+        ours, theirs = env.single_observation_space, policy.observation_space
+        if not (np.allclose(ours.low, theirs.low) and np.allclose(ours.high, theirs.high)):
+            hint = " (its speed feature goes below 0: it was trained with reverse on; plan with config={'reverse': True})" \
+                if theirs.low[-4] < 0 <= ours.low[-4] else ""
+            raise PlanningError(f"the policy's observation bounds differ from the env's{hint}")
         if not (tolerance[0] > 0 and tolerance[1] > 0):
             raise PlanningError(f"steer tolerance must be positive, got {tolerance}")
         self.policy, self.problem = policy, problem

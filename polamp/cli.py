@@ -84,12 +84,12 @@ def _ship(args: argparse.Namespace) -> int:
 
 def _plan(args: argparse.Namespace) -> int:
     from planners.problem import PlanningError, Problem
-    from planners.search import policy_net
+    from planners.search import env_config_for, policy_net
 
     scene = args.map if args.npcs is None else f"{args.map}-dyn-{args.npcs}"
     try:
-        problem = Problem.from_scene(scene, args.task)
         policy = policy_net(args.checkpoint)
+        problem = Problem.from_scene(scene, args.task, config=env_config_for(policy))
     except (PlanningError, KeyError, ValueError) as exc:
         print(f"polamp plan: {exc}", file=sys.stderr)
         return 2
