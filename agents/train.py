@@ -14,6 +14,7 @@ history), TensorBoard logs under ``tb/``. Running the same command again continu
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -52,22 +53,22 @@ class Stage:
 
 
 @functools.lru_cache(maxsize=4)
-def empty_tasks(name: str, n: int, seed: int) -> Scene:
+def empty_tasks(name: str, n: int, seed: int, max_bearing: float = math.pi / 4) -> Scene:
     """``n`` empty-stage tasks from the paper's sampler, seeded: drawn once per process, since
     the sampler costs about 2 ms a task and a batched env resets hundreds of times a second."""
     rng = np.random.default_rng(seed)
-    return Scene(name, (40.0, 40.0), tasks=tuple(sample_empty_task(rng) for _ in range(n)))
+    return Scene(name, (40.0, 40.0), tasks=tuple(sample_empty_task(rng, max_bearing=max_bearing) for _ in range(n)))
 
 
-def stage(name: str, n_empty_tasks: int = 20_000) -> Stage:
+def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi / 4) -> Stage:
     """The curriculum's stages: empty maps, the static fragments, the fragments with one NPC."""
     frags = range(N_FRAGMENTS)
     if name == "empty":
         # the paper's "empty environment": no walls either, so the car can learn its turning circles
         # anywhere (with the 40 x 40 m border as a wall, a third of the tasks ask for a loop next
         # to it; runs with it stalled at 3-10 % success after 6M steps)
-        return Stage("empty", [empty_tasks("empty-train", n_empty_tasks, 1)], [empty_tasks("empty-val", 500, 2026)],
-                     0.95, {"border": False})
+        return Stage("empty", [empty_tasks("empty-train", n_empty_tasks, 1, goal_bearing)],
+                     [empty_tasks("empty-val", 500, 2026, goal_bearing)], 0.95, {"border": False})
     if name == "static":
         return Stage("static", [f"fragment{k}-train" for k in frags], [f"fragment{k}-val" for k in frags], 0.90)
     if name == "dynamic":
@@ -97,6 +98,9 @@ class TrainSettings:
     seed: int = 0
     stages: tuple[str, ...] = ("empty", "static", "dynamic")
     n_empty_tasks: int = 20_000  # size of the empty stage's training task set
+    # the empty stage's goals lie within this bearing of the start heading; goals all around
+    # (pi) stalled PPO without reverse, and a forward-only car cannot reach close goals behind it
+    goal_bearing: float = math.pi / 4
     normalize_reward: bool = False  # scale rewards by a running return std (VecNormalize; obs untouched)
     curriculum: bool = True  # False: train on the last stage from scratch (the comparison run)
     extra: dict = field(default_factory=dict)  # env config for training and validation (e.g. reward_weights)
@@ -154,11 +158,19 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
     else:
         state = {"stage": 0, "tolerance": 0, "timesteps": 0, "stage_start": 0, "wall": 0.0, "history": [],
                  "stages": [], "settings": {k: v for k, v in vars(settings).items()}}
+    # what defines the run's tasks and env stays as the run began: a resume may leave it out
+    saved, defaults = state["settings"], TrainSettings()
+    for key in ("goal_bearing", "extra"):
+        if key in saved and saved[key] != getattr(settings, key):
+            if getattr(settings, key) != getattr(defaults, key):
+                raise ValueError(f"{run} was started with {key} = {saved[key]!r}; this call asks for "
+                                 f"{getattr(settings, key)!r}. Start a new run folder to change it.")
+            settings = dataclasses.replace(settings, **{key: saved[key]})
     # the run keeps the tolerance schedule it started with, even if TOLERANCES changes later
     tolerances = [tuple(t) for t in state.setdefault("tolerances", [list(t) for t in TOLERANCES])]
     model = None
     while state["stage"] < len(names):
-        current = stage(names[state["stage"]], settings.n_empty_tasks)
+        current = stage(names[state["stage"]], settings.n_empty_tasks, settings.goal_bearing)
         tolerance = tolerances[state["tolerance"]]
         venv = _env(current, settings, tolerance, settings.seed + state["timesteps"])
         if model is None:

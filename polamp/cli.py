@@ -31,6 +31,8 @@ def _video(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
+    import math
+
     from agents.train import TrainSettings, train
 
     settings = TrainSettings(n_envs=args.envs, batch_size=args.batch_size, n_epochs=args.epochs,
@@ -38,7 +40,7 @@ def _train(args: argparse.Namespace) -> int:
                              eval_every=args.eval_every, stage_budget=args.stage_budget, seed=args.seed,
                              stages=tuple(args.stages.split(",")), curriculum=not args.no_curriculum,
                              extra=json.loads(args.env_config), gamma=args.gamma, ent_coef=args.ent_coef,
-                             normalize_reward=args.normalize_reward)
+                             normalize_reward=args.normalize_reward, goal_bearing=math.radians(args.goal_bearing))
     state = train(args.run, settings)
     print(json.dumps(state["stages"], indent=2))
     return 0
@@ -147,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--stage-budget", type=int, default=30_000_000)
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--no-curriculum", action="store_true", help="train on the last stage only, from scratch")
+    train.add_argument("--goal-bearing", type=float, default=45.0,
+                       help="empty stage: goals within this many degrees of the start heading (180: all around)")
     train.add_argument("--env-config", default="{}", help='JSON env config for training, e.g. {"reward_weights": [...]}')
     train.set_defaults(handler=_train)
 
