@@ -108,9 +108,11 @@ class SearchSettings:
     steer_steps: int | None = None           # RL-Steer step limit towards the goal (default: the env's max_steps)
     node_steps: int = 80                     # ... and towards an intermediate state
     # the goal is attempted from states that face it within goal_cone[0] (rad) and whose
-    # heading is within goal_cone[1] of the goal's: where the policy reaches 50-95 % of 15-30 m
-    # goals on open ground (None: from every state within D, as the paper says; slower)
-    goal_cone: tuple[float, float] | None = (math.pi / 4, 1.2)
+    # heading is within goal_cone[1] of the goal's, where the static-stage policy reaches 15-95 %
+    # of 15-30 m goals on open ground (None: from every state within D, as the paper says, at
+    # the cost of many failed 30 s rollouts). On tasks 0-9 of Map1-3 (RRT, seed 0) the cone
+    # (pi/4, 1.2) solved 19 of 30, this one and (pi/3, 2.0) 20 of 30
+    goal_cone: tuple[float, float] | None = (math.pi / 4, math.pi / 2)
     time_limit: float | None = 60.0          # s of wall time; None for no limit
     seed: int = 0
     progress: bool = False

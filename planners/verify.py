@@ -112,7 +112,7 @@ def verify(trajectory: np.ndarray, size: tuple[float, float], boxes: np.ndarray,
     steps = np.diff(t)
     for k in np.flatnonzero(np.abs(steps - dt) > 1e-6)[:3]:
         bad(int(k + 1), f"row {k + 1}: time step {steps[k]:.6f} s, not dt = {dt} s")
-    eps = 1e-9
+    eps = 1e-6  # bounds hold to the 6 decimals plan.json keeps
     for name, values, low, high in (("v", v, limits.v_min, limits.v_max), ("gamma", g, -limits.gamma_max, limits.gamma_max),
                                     ("a", a, -limits.a_max, limits.a_max), ("omega", w, -limits.omega_max, limits.omega_max)):
         out = np.flatnonzero((values < low - eps) | (values > high + eps))
