@@ -29,12 +29,15 @@ def main() -> None:
     parser.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / "dynamic_maps.jsonl")
     parser.add_argument("--figure", type=Path, default=ROOT / "docs" / "planning" / "dynamic_maps.png")
     parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    parser.add_argument("--report-only", action="store_true",
+                        help="tabulate the results written so far without planning more (a partial sweep)")
     args = parser.parse_args()
     counts = [int(c) for c in args.counts.split(",")]
     queries = [{"planner": p, "scene": f"{m}-dyn-{n}", "task": t, "seed": s, "map": m, "npcs": n}
                for n in counts for m in MAPS for t in range(args.tasks) for p, _ in PLANNERS
                for s in range(args.repeats if p == "rrt" else 1)]
-    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit)
+    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only)
+    partial = f" **Partial: {len(rows)} of {len(queries)} queries done.**" if len(rows) < len(queries) else ""
     lines = ["| map | NPCs | planner | queries | SR | TTR, s | samples | median runtime, s |",
              "|---|---:|---|---:|---:|---:|---:|---:|"]
     curves = {}
@@ -43,7 +46,7 @@ def main() -> None:
             for n in counts:
                 s = summarise([r for r in rows if r["map"] == m and r["npcs"] == n and r["planner"] == p])
                 curves.setdefault((m, label), []).append((n, s))
-                lines.append(f"| {m} | {n} | {label} | {s['queries']} | {s['sr']:.1f} % | {fmt(s['ttr'], '.1f')} | "
+                lines.append(f"| {m} | {n} | {label} | {s['queries']} | {fmt(s['sr'], '.1f')} % | {fmt(s['ttr'], '.1f')} | "
                              f"{fmt(s['samples'], '.0f')} | {fmt(s['median_runtime'], '.2f')} |")
     table = "\n".join(lines)
     print(table)
@@ -52,7 +55,7 @@ def main() -> None:
     write_section(args.out, "dynamic_maps", (
         f"## Planning among moving cars (`{cmd}`)\n\n"
         f"{args.tasks} tasks per point, RRT {args.repeats} seeds per task, A* once; time limit {args.time_limit:g} s; "
-        f"target: SR >= 92 % up to 50 NPCs. Figure: `{args.figure.relative_to(ROOT)}`. {machine_line()}.\n\n{table}\n"))
+        f"target: SR >= 92 % up to 50 NPCs. Figure: `{args.figure.relative_to(ROOT)}`. {machine_line()}.{partial}\n\n{table}\n"))
 
 
 def _figure(curves: dict, path: Path) -> None:
@@ -65,7 +68,7 @@ def _figure(curves: dict, path: Path) -> None:
     for (m, label), points in curves.items():
         n = [p[0] for p in points]
         style = dict(marker="o", ls="-" if m == "map2" else "--", label=f"{label}, {m}")
-        axes[0].plot(n, [p[1]["sr"] for p in points], **style)
+        axes[0].plot(n, [p[1]["sr"] if p[1]["sr"] is not None else float("nan") for p in points], **style)
         axes[1].plot(n, [p[1]["ttr"] if p[1]["ttr"] is not None else float("nan") for p in points], **style)
         axes[2].plot(n, [p[1]["samples"] if p[1]["samples"] is not None else float("nan") for p in points], **style)
     for ax, title in zip(axes, ("success rate, %", "time to reach, s", "samples")):

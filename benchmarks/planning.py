@@ -22,8 +22,10 @@ from planners.search import env_config_for, policy_net  # noqa: E402
 from polamp.cli import plan_query  # noqa: E402
 
 
-def run_sweep(queries: list[dict], results: Path, checkpoint: str | None, time_limit: float) -> list[dict]:
-    """Each query: planner, scene, task, seed (plus any label keys). Returns all rows."""
+def run_sweep(queries: list[dict], results: Path, checkpoint: str | None, time_limit: float,
+              run: bool = True) -> list[dict]:
+    """Each query: planner, scene, task, seed (plus any label keys). Returns the rows done
+    (all of them unless ``run`` is False, which only reads what earlier runs wrote)."""
     results.parent.mkdir(parents=True, exist_ok=True)
     done = {}
     if results.exists():
@@ -31,7 +33,7 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | None, time_l
             if line.strip():
                 row = json.loads(line)
                 done[_key(row)] = row
-    todo = [q for q in queries if _key(q) not in done]
+    todo = [q for q in queries if _key(q) not in done] if run else []
     policy = policy_net(checkpoint) if todo else None
     problems: dict[tuple[str, int], Problem] = {}
     with results.open("a") as out:
@@ -46,7 +48,7 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | None, time_l
             out.write(json.dumps(row) + "\n")
             out.flush()
             done[_key(row)] = row
-    return [done[_key(q)] for q in queries]
+    return [done[_key(q)] for q in queries if _key(q) in done]
 
 
 def _key(row: dict) -> tuple:
@@ -58,7 +60,7 @@ def summarise(rows: list[dict]) -> dict:
     runtimes = [r["runtime_s"] for r in rows]
     return {
         "queries": len(rows),
-        "sr": 100.0 * len(ok) / len(rows) if rows else float("nan"),
+        "sr": 100.0 * len(ok) / len(rows) if rows else None,
         "ttr": statistics.mean(r["time_to_reach_s"] for r in ok) if ok else None,
         "samples": statistics.mean(r["samples"] for r in ok) if ok else None,
         "runtime": statistics.mean(runtimes) if rows else None,

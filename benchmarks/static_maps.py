@@ -27,17 +27,20 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=60.0)
     parser.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / "static_maps.jsonl")
     parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    parser.add_argument("--report-only", action="store_true",
+                        help="tabulate the results written so far without planning more (a partial sweep)")
     args = parser.parse_args()
     queries = [{"planner": p, "scene": m, "task": t, "seed": s}
                for m in MAPS for t in range(args.tasks) for p, _ in PLANNERS
                for s in range(args.repeats if p == "rrt" else 1)]
-    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit)
+    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only)
+    partial = f" **Partial: {len(rows)} of {len(queries)} queries done.**" if len(rows) < len(queries) else ""
     lines = ["| map | planner | queries | SR | TTR, s | samples | runtime, s | median runtime, s |",
              "|---|---|---:|---:|---:|---:|---:|---:|"]
     for m in MAPS:
         for p, label in PLANNERS:
             s = summarise([r for r in rows if r["scene"] == m and r["planner"] == p])
-            lines.append(f"| {m} | {label} | {s['queries']} | {s['sr']:.1f} % | {fmt(s['ttr'], '.1f')} | "
+            lines.append(f"| {m} | {label} | {s['queries']} | {fmt(s['sr'], '.1f')} % | {fmt(s['ttr'], '.1f')} | "
                          f"{fmt(s['samples'], '.0f')} | {fmt(s['runtime'], '.2f')} | {fmt(s['median_runtime'], '.2f')} |")
     table = "\n".join(lines)
     print(table)
@@ -46,7 +49,7 @@ def main() -> None:
         f"## Planning on the static maps (`{cmd}`)\n\n"
         f"{args.tasks} tasks per map, RRT {args.repeats} seeds per task, A* once; time limit {args.time_limit:g} s; "
         f"TTR and samples average the successes, runtimes all queries; targets: SR >= 95 % on every map, median "
-        f"runtime <= 2 s. {machine_line()}.\n\n{table}\n"))
+        f"runtime <= 2 s. {machine_line()}.{partial}\n\n{table}\n"))
 
 
 if __name__ == "__main__":
