@@ -36,14 +36,20 @@ def policy_net(policy=None) -> PolicyNet:
 
 
 def env_config_for(policy: PolicyNet) -> dict:
-    """The env options a policy was trained with that its spaces reveal: reverse driving (its
-    speed feature's lower bound is v_min / v_max < 0). Plan with ``Problem(config=...)``."""
-    low = float(policy.observation_space.low[-4])
-    if low < 0:
-        from polamp_env.config import default_config
+    """The env options a policy was trained with that its spaces reveal: the lidar's deltas (the
+    observation is 2 x beams + 10 long) and reverse driving (its speed feature's lower bound is
+    v_min / v_max < 0). Plan with ``Problem(config=env_config_for(policy))``."""
+    from polamp_env.config import FEATURES, default_config
 
-        return {"reverse": True, "reverse_speed": -low * default_config()["limits"]["v_max"]}
-    return {}
+    defaults = default_config()
+    beams = int(defaults["lidar"]["beams"])
+    config: dict = {}
+    if policy.n_inputs == 2 * beams + len(FEATURES):
+        config["lidar"] = {"deltas": True}
+    low = float(policy.observation_space.low[beams + FEATURES.index("v")])
+    if low < 0:
+        config.update(reverse=True, reverse_speed=-low * defaults["limits"]["v_max"])
+    return config
 
 
 class Tree:

@@ -17,6 +17,7 @@ import numpy as np
 from numba.typed import List
 
 from polamp_env import dynamics
+from polamp_env.config import FEATURES
 from polamp_env.batched import RECT, _car_rect, _collides, _observe
 from planners.problem import PlanningError, Problem
 
@@ -92,12 +93,12 @@ def _forward(x, weights, biases, activations, out):
 
 
 @numba.njit(cache=True)
-def _steer_batch(starts, first_steps, targets, max_steps, weights, biases, activations, static, lo, hi,
+def _steer_batch(starts, first_steps, targets, max_steps, n_inputs, weights, biases, activations, static, lo, hi,
                  npc_centers, geometry, width, height, offsets, max_range, p, tolerance, states, controls,
                  lengths, outcomes):
     """Roll every candidate out; ``states[i, :lengths[i] + 1]`` and ``controls[i, :lengths[i]]``."""
     offset, hl, hw = geometry[0], geometry[1], geometry[2]
-    n_obs = offsets.shape[0] + 10
+    n_obs = n_inputs  # the plain layout, or with the ranges' deltas
     n_npcs = npc_centers.shape[1]
     last_step = npc_centers.shape[0] - 1
     obs32 = np.empty(n_obs, dtype=np.float32)
@@ -106,6 +107,7 @@ def _steer_batch(starts, first_steps, targets, max_steps, weights, biases, activ
     car = np.empty(RECT)
     new, wanted = np.empty((1, 5)), np.empty((1, 2))
     control = np.zeros(2)
+    last = np.zeros(offsets.shape[0])
     for i in range(starts.shape[0]):
         state = starts[i].copy()
         state[3] = min(max(state[3], p[2]), p[3])
@@ -120,7 +122,7 @@ def _steer_batch(starts, first_steps, targets, max_steps, weights, biases, activ
                 break
             _car_rect(state, offset, hl, hw, car)
             _observe(state, targets[i], heading0, control, car, static, lo, hi, npc_centers[now], n_npcs, hl, hw,
-                     width, height, True, offsets, max_range, p, obs32)
+                     width, height, True, offsets, max_range, p, obs32, last, k == 0)
             for m in range(n_obs):
                 obs[m] = obs32[m]
             _forward(obs, weights, biases, activations, action)
@@ -177,9 +179,10 @@ class RLSteer:
             raise PlanningError(f"the policy takes {policy.n_inputs} observations, the env gives "
                                 f"{env.single_observation_space.shape[0]}")
         ours, theirs = env.single_observation_space, policy.observation_space
+        V_INDEX = len(env._offsets) + FEATURES.index("v")  # noqa: N806
         if not (np.allclose(ours.low, theirs.low) and np.allclose(ours.high, theirs.high)):
             hint = " (its speed feature goes below 0: it was trained with reverse on; plan with config={'reverse': True})" \
-                if theirs.low[-4] < 0 <= ours.low[-4] else ""
+                if theirs.low[V_INDEX] < 0 <= ours.low[V_INDEX] else ""
             raise PlanningError(f"the policy's observation bounds differ from the env's{hint}")
         if not (tolerance[0] > 0 and tolerance[1] > 0):
             raise PlanningError(f"steer tolerance must be positive, got {tolerance}")
@@ -205,7 +208,7 @@ class RLSteer:
         controls = np.empty((n, limit, 2))
         lengths = np.empty(n, dtype=np.int64)
         outcomes = np.empty(n, dtype=np.int64)
-        _steer_batch(starts, first_steps, targets, limit, self.policy.weights, self.policy.biases,
+        _steer_batch(starts, first_steps, targets, limit, self.policy.n_inputs, self.policy.weights, self.policy.biases,
                      self.policy.activations, env._static, env._box_lo[0], env._box_hi[0], pr.npc_centers,
                      env._geometry, env._sizes[0, 0], env._sizes[0, 1], env._offsets, env._range, env._params,
                      tol, states, controls, lengths, outcomes)

@@ -53,11 +53,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     from agents.evaluate import evaluate, sb3_policy
     from agents.policy import load_policy
 
-    config = env_config.default_config()
+    extra = json.loads(args.env_config)
+    config = env_config.resolve(env_config.default_config(), extra)
     observation_space, action_space = env_config.spaces(config)
     model = load_policy(args.checkpoint, observation_space, action_space)
     tolerance = {"distance": args.distance, "heading": math.radians(args.heading)}
-    result = evaluate(sb3_policy(model), args.tasks, {"max_steps": args.steps, "goal_tolerance": tolerance})
+    result = evaluate(sb3_policy(model), args.tasks, {**extra, "max_steps": args.steps, "goal_tolerance": tolerance})
     print(result.table())
     if args.json:
         Path(args.json).write_text(result.to_json() + "\n")
@@ -162,6 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--heading", type=float, default=10.0, help="goal tolerance, degrees")
     ev.add_argument("--steps", type=int, default=300, help="episode step limit")
     ev.add_argument("--json", type=Path, default=None, help="also write the result as JSON")
+    ev.add_argument("--env-config", default="{}",
+                    help='JSON env options the checkpoint was trained with, e.g. {"reverse": true}')
     ev.set_defaults(handler=_evaluate)
 
     curves = sub.add_parser("curves", help="plot the learning curves of training runs to a PNG")

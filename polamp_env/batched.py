@@ -19,11 +19,10 @@ from gymnasium.vector.utils import batch_space
 
 from polamp_env import config as config_module
 from polamp_env import dynamics
-from polamp_env.config import POSITION_SCALE, REWARD_TERMS
+from polamp_env.config import DELTA_SCALE, POSITION_SCALE, REWARD_TERMS
 from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
 
-N_FEATURES = 10
 # a rectangle for the kernels: centre x, y, cos, sin of its heading, half length, half width, radius
 RECT = 7
 
@@ -141,8 +140,9 @@ def _collides(car, static, lo, hi, npc_poses, n_npcs, hl, hw, width, height, bor
 
 @numba.njit(cache=True)
 def _observe(state, goal, start_heading, control, car, static, lo, hi, npc_poses, n_npcs, hl, hw,
-             width, height, border, offsets, max_range, p, obs):
-    """Fill ``obs`` (float32) exactly as ``PolampParkingEnv._observe`` does."""
+             width, height, border, offsets, max_range, p, obs, last, first):
+    """Fill ``obs`` (float32) exactly as ``PolampParkingEnv._observe`` does. ``last`` holds the
+    previous step's ranges (read and updated when obs has room for the deltas; ``first``: none yet)."""
     nb = offsets.shape[0]
     ranges = np.full(nb, max_range)
     cos_b, sin_b = np.empty(nb), np.empty(nb)
@@ -182,12 +182,16 @@ def _observe(state, goal, start_heading, control, car, static, lo, hi, npc_poses
     obs[nb + 7] = gamma / p[4]
     obs[nb + 8] = control[0] / p[0]
     obs[nb + 9] = control[1] / p[1]
+    if obs.shape[0] > nb + 10:
+        for k in range(nb):
+            obs[nb + 10 + k] = 0.0 if first else (ranges[k] - last[k]) / DELTA_SCALE
+            last[k] = ranges[k]
 
 
 @numba.njit(cache=True)
 def _step_all(actions, state, goal, start_heading, control, steps, distance, scene_of, box_lo, box_hi, sizes,
               static, npc_tab, npc_count, geometry, border, offsets, max_range, p, tolerance, weights, max_steps,
-              obs, reward, terminated, truncated, success, collided, terms):
+              obs, reward, terminated, truncated, success, collided, terms, last_ranges):
     """One step of every env (see PolampParkingEnv.step for the meaning of each line)."""
     offset, hl, hw = geometry[0], geometry[1], geometry[2]
     for i in range(state.shape[0]):  # serial: a parallel loop stalls whenever the learner holds a core
@@ -228,7 +232,8 @@ def _step_all(actions, state, goal, start_heading, control, steps, distance, sce
         terminated[i] = win or hit
         truncated[i] = (not terminated[i]) and steps[i] >= max_steps
         _observe(state[i], goal[i], start_heading[i], control[i], car, static, box_lo[sc], box_hi[sc],
-                 npc_tab[i, :, k], npc_count[i], hl, hw, width, height, border, offsets, max_range, p, obs[i])
+                 npc_tab[i, :, k], npc_count[i], hl, hw, width, height, border, offsets, max_range, p, obs[i],
+                 last_ranges[i], False)
 
 
 class BatchedParkingEnv(VectorEnv):
@@ -269,7 +274,7 @@ class BatchedParkingEnv(VectorEnv):
         self._max_steps = int(c["max_steps"])
         self._border = bool(c["border"])
         self._period = self.source.control_period
-        n_obs = len(self._offsets) + N_FEATURES
+        n_obs = self.single_observation_space.shape[0]  # + the ranges' deltas when lidar.deltas is on
         self.state, self.goal = np.zeros((n, 5)), np.zeros((n, 5))
         self.start_heading, self.control = np.zeros(n), np.zeros((n, 2))
         self.steps, self.distance = np.zeros(n, dtype=np.int64), np.zeros(n)
@@ -277,6 +282,7 @@ class BatchedParkingEnv(VectorEnv):
         self.npc_tab = np.zeros((n, self.source.max_npcs, self._max_steps + 1, 3))
         self.npc_count = np.zeros(n, dtype=np.int64)
         self._obs = np.zeros((n, n_obs), dtype=np.float32)
+        self._last_ranges = np.zeros((n, len(self._offsets)))
         self._reward = np.zeros(n)
         self._terminated, self._truncated = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
         self._success, self._collided = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
@@ -342,7 +348,7 @@ class BatchedParkingEnv(VectorEnv):
         _observe(self.state[i], self.goal[i], self.start_heading[i], self.control[i], car, self._static,
                  self._box_lo[sc], self._box_hi[sc], self.npc_tab[i, :, k], self.npc_count[i], self._geometry[1],
                  self._geometry[2], self._sizes[sc, 0], self._sizes[sc, 1], self._border, self._offsets, self._range,
-                 self._params, self._obs[i])
+                 self._params, self._obs[i], self._last_ranges[i], True)
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         """Reset every env; ``seed`` (an int or one per env) reseeds their task draws."""
@@ -369,7 +375,7 @@ class BatchedParkingEnv(VectorEnv):
                   self.scene_of, self._box_lo, self._box_hi, self._sizes, self._static, self.npc_tab, self.npc_count,
                   self._geometry, self._border, self._offsets, self._range, self._params, self._tolerance,
                   self._weights, self._max_steps, self._obs, self._reward, self._terminated, self._truncated,
-                  self._success, self._collided, self._terms)
+                  self._success, self._collided, self._terms, self._last_ranges)
         infos = {"is_success": self._success.copy(), "is_collision": self._collided.copy()}
         for t, name in enumerate(REWARD_TERMS):
             infos[name] = self._terms[:, t].copy()

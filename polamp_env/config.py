@@ -16,6 +16,7 @@ from scenarios.kinematics import CarShape, VehicleLimits
 REWARD_TERMS = ("r_goal", "r_col", "r_field", "r_t", "r_backward", "r_vmax", "r_gammamax")
 FEATURES = ("dx", "dy", "dtheta", "dv", "dgamma", "theta", "v", "gamma", "a", "omega")
 POSITION_SCALE = 20.0  # m: goal offsets are divided by this to be O(1)
+DELTA_SCALE = 1.0  # m: a beam's change since the last step is divided by this (closing at 8 m/s is 0.8)
 OFFSET_BOUND = 50.0  # the space's bound on a scaled goal offset: 1 km, beyond any map here
 
 
@@ -52,7 +53,9 @@ def default_config() -> dict:
                    "gamma_max": math.pi / 6, "dt": 0.1},
         "reverse": False,          # allow v < 0 (then r_backward matters)
         "reverse_speed": 2.0,      # m/s, the largest speed backwards when reverse is on
-        "lidar": {"beams": 39, "range": 20.0},
+        # deltas: also observe each beam's change since the last step, so a single observation
+        # shows which way the cars around are moving (the authors stacked 4 frames instead)
+        "lidar": {"beams": 39, "range": 20.0, "deltas": False},
         "reward_weights": [20.0, 8.0, 1.0, 0.1, 0.3, 0.5, 0.5],
         "goal_tolerance": {"distance": 0.3, "heading": math.pi / 18, "speed": None},
         "max_steps": 300,          # truncation
@@ -82,6 +85,8 @@ def check_config(c: dict) -> None:
             raise ConfigError(f"limits.{key} must be positive, got {value!r}")
     if not c["lidar"]["range"] > 0 or int(c["lidar"]["beams"]) < 1:
         raise ConfigError(f"lidar needs range > 0 and beams >= 1, got {c['lidar']}")
+    if not isinstance(c["lidar"]["deltas"], bool):
+        raise ConfigError(f"lidar.deltas must be true or false, got {c['lidar']['deltas']!r}")
     if len(c["reward_weights"]) != len(REWARD_TERMS):
         raise ConfigError(f"reward_weights needs {len(REWARD_TERMS)} numbers {REWARD_TERMS}")
     if c["scene"] is None or (isinstance(c["scene"], list) and None in c["scene"]):
@@ -115,11 +120,15 @@ def beam_offsets(c: dict) -> np.ndarray:
 
 
 def spaces(c: dict) -> tuple[gym.spaces.Box, gym.spaces.Box]:
-    """Observation space (ranges, then FEATURES, all scaled) and action space ([-1, 1]^2)."""
+    """Observation space (ranges, then FEATURES, then the ranges' deltas if on; all scaled) and
+    action space ([-1, 1]^2)."""
     n_beams = int(c["lidar"]["beams"])
     _, limits = vehicle_model(c)
     v_low = limits.v_min / limits.v_max
     low = np.concatenate([np.zeros(n_beams), [-OFFSET_BOUND, -OFFSET_BOUND, -1, -2, -2, -1, v_low, -1, -1, -1]])
     high = np.concatenate([np.ones(n_beams), [OFFSET_BOUND, OFFSET_BOUND, 1, 2, 2, 1, 1, 1, 1, 1]])
+    if c["lidar"]["deltas"]:  # after the features, so their indices stay those of the plain layout
+        bound = float(c["lidar"]["range"]) / DELTA_SCALE
+        low, high = np.concatenate([low, np.full(n_beams, -bound)]), np.concatenate([high, np.full(n_beams, bound)])
     observation = gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
     return observation, gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)

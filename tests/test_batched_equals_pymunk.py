@@ -75,12 +75,13 @@ def policy(rng, obs, straight):
     return np.array([rng.uniform(-0.3, 1.0), rng.uniform(-1, 1)])
 
 
-@pytest.mark.parametrize("kind", ["empty", "static", "dynamic"])
+@pytest.mark.parametrize("kind", ["empty", "static", "dynamic", "dynamic+deltas"])
 def test_batched_env_matches_pymunk_env(kind):
-    rng = np.random.default_rng({"empty": 1, "static": 2, "dynamic": 3}[kind])
-    scene = make_scene(rng, kind)
+    """dynamic+deltas: the observation also holds each beam's change since the last step."""
+    rng = np.random.default_rng({"empty": 1, "static": 2, "dynamic": 3, "dynamic+deltas": 4}[kind])
+    scene = make_scene(rng, kind.split("+")[0])
     n = len(scene.tasks)
-    config = {"scene": scene, "max_steps": 250}
+    config = {"scene": scene, "max_steps": 250, "lidar": {"deltas": kind.endswith("deltas")}}
     batched = BatchedParkingEnv(n, config)
     singles = [gym.make("polamp-parking-v0", config={**config, "task_index": j}) for j in range(n)]
     for j in range(n):
@@ -112,3 +113,4 @@ def test_batched_env_matches_pymunk_env(kind):
     assert counts["success"] >= 4, counts
     if kind != "empty":
         assert counts["collision"] >= 3, counts
+    assert obs_b.shape[1] == (88 if kind.endswith("deltas") else 49)

@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from tests.conftest import make_env
 
@@ -81,3 +82,18 @@ def test_same_seed_same_episode():
     a, b, c = episode(3), episode(3), episode(4)
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
     assert not all(np.array_equal(x, y) for x, y in zip(a, c))
+
+
+def test_lidar_deltas_show_an_approaching_car():
+    """A car standing still, an NPC driving at it at 3 m/s along the beam straight ahead: that
+    beam shortens by 0.3 m a step (hand-computed), the beams that see only walls do not change."""
+    npc = {"state": [30.0, 20.0, math.pi, 3.0, 0.0], "controls": [[0.0, 0.0]]}
+    env = make_env(map_size=[60, 40], start=[10.0, 20.0, 0.0, 0.0, 0.0], goal=[40.0, 30.0, 0.0, 0.0, 0.0],
+                   npcs=[npc], lidar={"beams": 39, "range": 20.0, "deltas": True})
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (88,) and env.observation_space.contains(obs)
+    np.testing.assert_array_equal(obs[49:], 0.0)  # no change before the first step
+    obs, *_ = env.step(np.array([-1.0, 0.0]))  # brake: stays at rest
+    deltas = obs[49:]
+    assert deltas[0] == pytest.approx(-0.3, abs=1e-4)  # the NPC's nose came 0.3 m closer
+    assert np.abs(deltas[10:30]).max() < 1e-6        # beams pointing away from it see fixed walls

@@ -199,3 +199,32 @@ def test_stitch_keeps_the_clock():
     traj = stitch([a, b], 0.1)
     np.testing.assert_allclose(traj[:, 0], [1.0, 1.1, 1.2, 1.3])
     np.testing.assert_allclose(traj[:, 6], [1, 1, 2, 0])
+
+
+def test_steer_with_lidar_deltas_is_an_episode_of_the_env():
+    """A policy over the observation with the ranges' deltas (untrained: any fixed net will do)
+    steers exactly as the batched env with lidar.deltas runs it; env_config_for finds the option."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from planners.search import env_config_for
+    from polamp_env.sb3 import PolampVecEnv
+
+    config = {"scene": "map2-dyn-20", "task_index": 0, "lidar": {"deltas": True}}
+    torch.manual_seed(0)
+    model = PPO("MlpPolicy", PolampVecEnv(BatchedParkingEnv(2, config)), device="cpu", seed=0)
+    net = PolicyNet(model)
+    assert env_config_for(net) == {"lidar": {"deltas": True}}
+    problem = Problem.from_scene("map2-dyn-20", 0, config=env_config_for(net))
+    segment = RLSteer(net, problem).steer(problem.start[None], [0], problem.goal[None], max_steps=60)[0]
+    env = BatchedParkingEnv(1, config)
+    env.reset_one(0, scenarios.load("map2-dyn-20").tasks[0], 0)
+    obs, states = env._obs.copy(), [env.state[0].copy()]
+    for _ in range(len(segment.controls)):
+        obs, _, terminated, truncated, _ = env.step(model.predict(obs, deterministic=True)[0])
+        if terminated[0] or truncated[0]:
+            break
+        states.append(env.state[0].copy())
+    n = min(len(states), len(segment.states))
+    assert n > 5
+    np.testing.assert_allclose(segment.states[:n], np.array(states)[:n], atol=1e-5)

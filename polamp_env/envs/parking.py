@@ -18,7 +18,7 @@ from highway_env.envs.common.abstract import AbstractEnv
 
 from polamp_env import config as config_module
 from polamp_env import dynamics
-from polamp_env.config import POSITION_SCALE, REWARD_TERMS
+from polamp_env.config import DELTA_SCALE, POSITION_SCALE, REWARD_TERMS
 from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
 from polamp_env.world import World
@@ -233,9 +233,15 @@ class PolampParkingEnv(AbstractEnv):
             a / lim.a_max,
             omega / lim.omega_max,
         ]
-        obs = np.empty(len(self._beam_angles) + len(features), dtype=np.float32)
-        obs[:len(self._beam_angles)] = self.lidar_ranges() / float(self.config["lidar"]["range"])
-        obs[len(self._beam_angles):] = features
+        nb, lidar = len(self._beam_angles), self.config["lidar"]
+        ranges = self.lidar_ranges()
+        obs = np.empty(nb + len(features) + (nb if lidar["deltas"] else 0), dtype=np.float32)
+        obs[:nb] = ranges / float(lidar["range"])
+        obs[nb:nb + len(features)] = features
+        if lidar["deltas"]:
+            last = ranges if self.steps == 0 else self._last_ranges
+            obs[nb + len(features):] = (ranges - last) / DELTA_SCALE
+            self._last_ranges = ranges
         return obs
 
     # ----------------------------------------------------------------- rendering
