@@ -104,6 +104,28 @@ class TrainSettings:
     normalize_reward: bool = False  # scale rewards by a running return std (VecNormalize; obs untouched)
     curriculum: bool = True  # False: train on the last stage from scratch (the comparison run)
     extra: dict = field(default_factory=dict)  # env config for training and validation (e.g. reward_weights)
+    # a new run starts from this checkpoint's weights (its observation may be a prefix of ours)
+    init_from: str | None = None
+
+
+def grow_into(model: PPO, source: PPO) -> None:
+    """Copy ``source``'s policy weights into ``model``, whose observation may be longer: the
+    extra inputs (e.g. the lidar's deltas, appended after the plain layout) get zero weights,
+    so the new policy starts out acting exactly as the old one."""
+    ours, theirs = model.policy.state_dict(), source.policy.state_dict()
+    n_old = source.observation_space.shape[0]
+    for key, value in theirs.items():
+        if key not in ours:
+            raise ValueError(f"{key} of the source checkpoint has no counterpart: a different network")
+        target = ours[key]
+        if value.shape == target.shape:
+            target.copy_(value)
+        elif value.ndim == 2 and value.shape[0] == target.shape[0] and value.shape[1] == n_old < target.shape[1]:
+            target.zero_()
+            target[:, :n_old] = value  # a first layer: the old inputs keep their weights
+        else:
+            raise ValueError(f"{key}: shape {tuple(value.shape)} does not grow into {tuple(target.shape)}")
+    model.policy.load_state_dict(ours)
 
 
 class _Progress(BaseCallback):
@@ -189,6 +211,9 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
                             gae_lambda=settings.gae_lambda, ent_coef=settings.ent_coef, seed=settings.seed,
                             policy_kwargs={"net_arch": list(settings.net_arch)}, tensorboard_log=str(run / "tb"),
                             device="cpu", verbose=0)
+                if settings.init_from:
+                    grow_into(model, PPO.load(settings.init_from, device="cpu"))
+                    log(f"initialised from {settings.init_from}")
         else:
             model.set_env(venv)
         rate = settings.final_learning_rate if state["tolerance"] == len(tolerances) - 1 else settings.learning_rate
