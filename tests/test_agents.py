@@ -72,3 +72,26 @@ def test_shipped_checkpoint_steers_the_empty_stage():
     model = load_policy(None, *env_config.spaces(env_config.default_config()))
     result = evaluate(sb3_policy(model), empty_tasks("empty-val", 100, 2026), {"border": False})
     assert result.success_rate >= 0.8, result
+
+
+def test_init_from_a_shorter_observation_keeps_the_policy():
+    """grow_into: a policy over obs + lidar deltas, started from the static-stage checkpoint,
+    acts and values exactly as that checkpoint does on the plain part of the observation."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from agents.policy import STATIC
+    from agents.train import grow_into
+    from polamp_env.batched import BatchedParkingEnv
+    from polamp_env.sb3 import PolampVecEnv
+
+    source = PPO.load(STATIC, device="cpu")
+    env = PolampVecEnv(BatchedParkingEnv(2, {"scene": "fragment3-dyn-val", "lidar": {"deltas": True}}))
+    model = PPO("MlpPolicy", env, device="cpu", seed=1, policy_kwargs={"net_arch": [256, 256]})
+    grow_into(model, source)
+    obs = np.random.default_rng(0).uniform(-1, 1, (16, 88)).astype(np.float32)
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0],
+                                  source.predict(obs[:, :49], deterministic=True)[0])
+    with torch.no_grad():
+        np.testing.assert_allclose(model.policy.predict_values(torch.as_tensor(obs)).numpy(),
+                                   source.policy.predict_values(torch.as_tensor(obs[:, :49])).numpy(), atol=1e-6)
