@@ -89,6 +89,7 @@ class POLAMPAStar(Search):
                     heapq.heappush(open_list, (g + s.epsilon * self._h(segment.end), child, child))
             if new and self.try_goal(new):
                 return
+        self.exhausted = not open_list
 
 
 def plan_astar(problem: Problem, policy=None, **settings) -> PlanResult:

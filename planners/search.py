@@ -140,6 +140,7 @@ class Search:
         self.tree = Tree(problem.start)
         self.samples = 0
         self.rejected: list[str] = []
+        self.exhausted = False  # set by a search whose frontier emptied before its sample limit
         self.found: tuple[list[Segment], np.ndarray, list[str]] | None = None
         self._started = time.perf_counter()
         self._bar = tqdm(desc=self.name, unit="sample", disable=not settings.progress, leave=False)
@@ -209,7 +210,8 @@ class Search:
             path, traj, _ = self.found
             return PlanResult(success=True, trajectory=traj, time_to_reach=float(traj[-1, 0]),
                               message=f"reached the goal ({len(path)} edges)", verification=[], **common)
-        why = "time budget spent" if self.out_of_time() else "no plan within the sample limit"
+        why = ("time budget spent" if self.out_of_time() else
+               "the search ran out of states to expand" if self.exhausted else "no plan within the sample limit")
         if self.rejected:
             why += f"; {len(self.rejected)} paths failed verification, the first: {self.rejected[0]}"
         return PlanResult(success=False, trajectory=np.zeros((0, 8)), time_to_reach=None, message=why, **common)

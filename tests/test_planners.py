@@ -184,7 +184,7 @@ def test_unreachable_goal_is_a_clean_no_plan(net):
     problem = Problem(Scene("pen", (70.0, 40.0), boxes=pen), START, [58.5, 20.0, 0.0])
     for planner in (plan_rrt, plan_astar):
         result = planner(problem, net, max_samples=60, time_limit=30)
-        assert not result.success and "no plan" in result.message
+        assert not result.success and ("no plan" in result.message or "ran out of states" in result.message)
 
 
 def test_default_policy_is_the_shipped_static_one():
