@@ -11,6 +11,7 @@ they finish: rerun the same command to continue an interrupted sweep.
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from planning import ROOT, fmt, machine_line, run_sweep, summarise, write_section
@@ -35,12 +36,17 @@ def main() -> None:
                for s in range(args.repeats if p == "rrt" else 1)]
     rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only)
     partial = f" **Partial: {len(rows)} of {len(queries)} queries done.**" if len(rows) < len(queries) else ""
-    lines = ["| map | planner | queries | SR | TTR, s | samples | runtime, s | median runtime, s |",
-             "|---|---|---:|---:|---:|---:|---:|---:|"]
+    feasibility = ROOT / "benchmarks" / "results" / "forward_feasibility.json"
+    feasible = json.loads(feasibility.read_text()) if feasibility.exists() else {}
+    lines = ["| map | planner | queries | SR | SR on forward-feasible tasks | TTR, s | samples | runtime, s | median runtime, s |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for m in MAPS:
         for p, label in PLANNERS:
-            s = summarise([r for r in rows if r["scene"] == m and r["planner"] == p])
-            lines.append(f"| {m} | {label} | {s['queries']} | {fmt(s['sr'], '.1f')} % | {fmt(s['ttr'], '.1f')} | "
+            mine = [r for r in rows if r["scene"] == m and r["planner"] == p]
+            s = summarise(mine)
+            ok = summarise([r for r in mine if feasible.get(f"{m}/{r['task']}", {}).get("feasible")])
+            lines.append(f"| {m} | {label} | {s['queries']} | {fmt(s['sr'], '.1f')} % | "
+                         f"{fmt(ok['sr'], '.1f')} % of {ok['queries']} | {fmt(s['ttr'], '.1f')} | "
                          f"{fmt(s['samples'], '.0f')} | {fmt(s['runtime'], '.2f')} | {fmt(s['median_runtime'], '.2f')} |")
     table = "\n".join(lines)
     print(table)
@@ -49,7 +55,7 @@ def main() -> None:
         f"## Planning on the static maps (`{cmd}`)\n\n"
         f"{args.tasks} tasks per map, RRT {args.repeats} seeds per task, A* once; time limit {args.time_limit:g} s; "
         f"TTR and samples average the successes, runtimes all queries; targets: SR >= 95 % on every map, median "
-        f"runtime <= 2 s. {machine_line()}.{partial}\n\n{table}\n"))
+        f"runtime <= 2 s. Forward-feasible: a forward path exists (`benchmarks/forward_feasibility.py`). {machine_line()}.{partial}\n\n{table}\n"))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,59 @@
+"""Which of Map1-3's tasks can a forward-only car do at all? (planners.lattice, geometry only)
+
+    python benchmarks/forward_feasibility.py [--max-expansions 400000]
+
+Writes benchmarks/results/forward_feasibility.json (static_maps.py then also reports SR on
+the tasks found feasible) and a section of BENCHMARKS.md. Reruns skip tasks already checked.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from tqdm.auto import tqdm
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks.planning import machine_line, write_section  # noqa: E402
+from planners.lattice import forward_path_exists  # noqa: E402
+from planners.problem import Problem  # noqa: E402
+
+MAPS = ("map1", "map2", "map3")
+RESULTS = ROOT / "benchmarks" / "results" / "forward_feasibility.json"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", type=int, default=20)
+    parser.add_argument("--max-expansions", type=int, default=400_000)
+    parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    args = parser.parse_args()
+    done = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+    todo = [(m, t) for m in MAPS for t in range(args.tasks) if f"{m}/{t}" not in done]
+    for m, t in tqdm(todo, desc="tasks", unit="task"):
+        started = time.perf_counter()
+        found, expansions = forward_path_exists(Problem.from_scene(m, t), max_expansions=args.max_expansions)
+        done[f"{m}/{t}"] = {"feasible": found, "expansions": expansions, "seconds": round(time.perf_counter() - started, 2)}
+        RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        RESULTS.write_text(json.dumps(done, indent=1) + "\n")
+    lines = ["| map | tasks | forward path found | not found (tasks) |", "|---|---:|---:|---|"]
+    for m in MAPS:
+        rows = {int(k.split("/")[1]): v for k, v in done.items() if k.startswith(m + "/")}
+        missing = [t for t, v in sorted(rows.items()) if not v["feasible"]]
+        lines.append(f"| {m} | {len(rows)} | {len(rows) - len(missing)} | {', '.join(map(str, missing)) or '-'} |")
+    table = "\n".join(lines)
+    print(table)
+    write_section(args.out, "forward_feasibility", (
+        f"## Which map tasks a forward-only car can do (`python benchmarks/forward_feasibility.py`)\n\n"
+        f"Hybrid A* over exact arcs (least turning radius, 1 m steps, 0.5 m / 5 deg cells, {args.max_expansions:,} "
+        f"expansions at most), boxes and border only: a task not found is very likely impossible without "
+        f"reversing. {machine_line()}.\n\n{table}\n"))
+
+
+if __name__ == "__main__":
+    main()
