@@ -1,17 +1,19 @@
 """POLAMP-RRT (paper, Alg. 1): a time-stamped RRT whose edges are RL-Steer rollouts.
 
-Each iteration draws a free random position, takes the ``n_neighbors`` nearest tree states
-that face it, extends each towards it by at most ``extend_radius`` and steers all of them as
-one batch; the nearest one that arrives joins the tree (the paper tries them in turn until
-one is built), and if it lies within D of the goal the goal is attempted from it.
+Each iteration draws a free random pose, takes the ``n_neighbors`` nearest tree states
+(distance plus the turn needed to face the sample), extends each towards it by at most
+``extend_radius`` and steers all of them as one batch; the arrivals join the tree (the paper
+tries the neighbours in turn until one arrives; ``keep_all=False`` keeps only the nearest),
+and the goal is attempted from those within D of it.
 
-The steer drives forwards only and learned to reach states ahead of it, so "nearest" weighs
-the turn a node needs to face the sample, and an extension's target is the end of the circle
-that leaves the node tangentially through the extended point (heading = node heading + twice
-the bearing): measured on open ground, the shipped-stage policies reach such 10 m targets in
-99-100 % of tries against 16-82 % for a heading drawn near the bearing. With probability
-``goal_bias`` the sample lies in the goal's approach cone (behind the goal, facing it), which
-grows states from which the goal attempt can succeed.
+The steer drives forwards and learned to reach states ahead of it, so an extension's target is
+the end of the circle that leaves the node tangentially towards the sample (heading = node
+heading + twice the bearing), the bearing clipped to ``max_bearing`` and the circle no tighter
+than ``turn_margin`` times the least turning radius; a circle through a box is not steered.
+Measured on open ground, the static-stage policy reaches such 10 m targets in 99-100 % of
+tries, against 16-82 % for a heading drawn near the bearing. With probability ``goal_bias``
+the sample lies in the goal's approach cone (behind the goal, facing it), which grows states
+from which the goal attempt can succeed.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ class RRTSettings(SearchSettings):
     n_neighbors: int = 5          # N_nbs
     extend_radius: float = 10.0   # R_ext, m
     goal_bias: float = 0.1        # share of samples drawn in the goal's approach cone
-    max_bearing: float = math.pi / 3   # a neighbour must face the sample within this
+    max_bearing: float = math.pi / 3   # an extension turns at most this far towards the sample
     heading_weight: float = 4.33  # m per rad of turning in the nearest metric (the least turning radius)
     # the circle to a target must be this many times the least turning radius: steering
     # takes 2 s from straight to full lock, so the car cannot turn its tightest from rest
