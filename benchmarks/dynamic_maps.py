@@ -16,7 +16,7 @@ from pathlib import Path
 from planning import ROOT, fmt, machine_line, run_sweep, summarise, write_section
 
 MAPS = ("map2", "map3")
-PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"))
+PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("astar+wait", "POLAMP-A* + 2 s wait"))
 
 
 def main() -> None:

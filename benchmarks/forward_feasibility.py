@@ -24,23 +24,28 @@ from planners.lattice import forward_path_exists  # noqa: E402
 from planners.problem import Problem  # noqa: E402
 
 MAPS = ("map1", "map2", "map3")
-RESULTS = ROOT / "benchmarks" / "results" / "forward_feasibility.json"
+RESULTS = ROOT / "benchmarks" / "results" / "forward_feasibility.json"  # at the least turning radius
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", type=int, default=20)
     parser.add_argument("--max-expansions", type=int, default=400_000)
+    parser.add_argument("--radius-margin", type=float, default=1.0,
+                        help="arcs no tighter than this times the least turning radius (1.5: room for the "
+                             "2 s the steering needs to reach full lock)")
     parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
     args = parser.parse_args()
-    done = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+    results = RESULTS if args.radius_margin == 1.0 else RESULTS.with_name(f"forward_feasibility-r{args.radius_margin:g}.json")
+    done = json.loads(results.read_text()) if results.exists() else {}
     todo = [(m, t) for m in MAPS for t in range(args.tasks) if f"{m}/{t}" not in done]
     for m, t in tqdm(todo, desc="tasks", unit="task"):
         started = time.perf_counter()
-        found, expansions = forward_path_exists(Problem.from_scene(m, t), max_expansions=args.max_expansions)
+        found, expansions = forward_path_exists(Problem.from_scene(m, t), max_expansions=args.max_expansions,
+                                                radius_margin=args.radius_margin)
         done[f"{m}/{t}"] = {"feasible": found, "expansions": expansions, "seconds": round(time.perf_counter() - started, 2)}
-        RESULTS.parent.mkdir(parents=True, exist_ok=True)
-        RESULTS.write_text(json.dumps(done, indent=1) + "\n")
+        results.parent.mkdir(parents=True, exist_ok=True)
+        results.write_text(json.dumps(done, indent=1) + "\n")
     lines = ["| map | tasks | forward path found | not found (tasks) |", "|---|---:|---:|---|"]
     for m in MAPS:
         rows = {int(k.split("/")[1]): v for k, v in done.items() if k.startswith(m + "/")}
@@ -48,9 +53,11 @@ def main() -> None:
         lines.append(f"| {m} | {len(rows)} | {len(rows) - len(missing)} | {', '.join(map(str, missing)) or '-'} |")
     table = "\n".join(lines)
     print(table)
-    write_section(args.out, "forward_feasibility", (
-        f"## Which map tasks a forward-only car can do (`python benchmarks/forward_feasibility.py`)\n\n"
-        f"Hybrid A* over exact arcs (least turning radius, 1 m steps, 0.5 m / 5 deg cells, {args.max_expansions:,} "
+    name = "forward_feasibility" + ("" if args.radius_margin == 1.0 else f"-r{args.radius_margin:g}")
+    flag = "" if args.radius_margin == 1.0 else f" --radius-margin {args.radius_margin:g}"
+    write_section(args.out, name, (
+        f"## Which map tasks a forward-only car can do (`python benchmarks/forward_feasibility.py{flag}`)\n\n"
+        f"Hybrid A* over exact arcs ({args.radius_margin:g} x the least turning radius, 1 m steps, 0.5 m / 5 deg cells, {args.max_expansions:,} "
         f"expansions at most), boxes and border only: a task not found is very likely impossible without "
         f"reversing. {machine_line()}.\n\n{table}\n"))
 

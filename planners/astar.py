@@ -31,6 +31,9 @@ class AStarSettings(SearchSettings):
     epsilon: float = 2.0         # weight on h
     cell: float = 1.0            # m
     heading_cell: float = math.pi / 12
+    # > 0: also a "stop and wait this many seconds" successor (not in the paper, whose policy
+    # brakes by itself; A*-CMP has such primitives), and states then differ by time too
+    wait: float = 0.0
 
 
 class POLAMPAStar(Search):
@@ -51,37 +54,40 @@ class POLAMPAStar(Search):
         ends = np.column_stack([x, y, (theta + math.pi) % (2 * math.pi) - math.pi, np.zeros(k), np.zeros(k)])
         return ends[[self.problem.pose_is_free(e) for e in ends]]
 
-    def _key(self, state: np.ndarray) -> tuple[int, int, int]:
+    def _key(self, state: np.ndarray, step: int) -> tuple[int, ...]:
         s = self.settings
-        return (int(math.floor(state[0] / s.cell)), int(math.floor(state[1] / s.cell)),
-                int(math.floor((state[2] + math.pi) / s.heading_cell)))
+        key = (int(math.floor(state[0] / s.cell)), int(math.floor(state[1] / s.cell)),
+               int(math.floor((state[2] + math.pi) / s.heading_cell)))
+        return key + (int(step * self.problem.dt // s.wait),) if s.wait > 0 else key
 
     def _h(self, state: np.ndarray) -> float:
         return math.hypot(*(state[:2] - self.problem.goal[:2])) / self.settings.speed
 
     def _run(self) -> None:
         s, tree = self.settings, self.tree
-        best = {self._key(tree.states[0]): 0.0}
+        best = {self._key(tree.states[0], 0): 0.0}
         open_list = [(s.epsilon * self._h(tree.states[0]), 0, 0)]
         expansions = 0
         while open_list and expansions < s.max_samples:
             if self.out_of_time():
                 return
             f, _, node = heapq.heappop(open_list)
-            if not tree.alive[node] or tree.cost[node] > best.get(self._key(tree.states[node]), math.inf):
+            if not tree.alive[node] or tree.cost[node] > best.get(self._key(tree.states[node], tree.steps[node]), math.inf):
                 continue  # pruned, or a better path to its cell was found since it was queued
             expansions += 1
             ends = self.primitives(node)
             self.count_samples(len(ends))
-            if not len(ends):
+            if not len(ends) and s.wait <= 0:
                 continue
             segments = self.steer_to_states([node] * len(ends), ends)
+            if s.wait > 0:
+                segments += self.steer.hold(tree.states[node][None], [tree.steps[node]], s.wait)
             new = []
             for segment in segments:
                 if not segment.reached:
                     continue
                 g = tree.cost[node] + len(segment.controls) * self.problem.dt
-                key = self._key(segment.end)
+                key = self._key(segment.end, segment.last_step)
                 if g < best.get(key, math.inf):
                     best[key] = g
                     child = tree.add(node, segment, cost=g)

@@ -45,6 +45,9 @@ class RRTSettings(SearchSettings):
     turn_margin: float = 1.5
     # keep every neighbour's arrival (they were steered in one batch anyway), not only the nearest
     keep_all: bool = True
+    # > 0: each iteration the nearest node also gets a "stop and wait this many seconds" child
+    # (not in the paper, whose policy brakes by itself), so the tree can let moving cars pass
+    wait: float = 0.0
 
 
 class POLAMPRRT(Search):
@@ -126,14 +129,19 @@ class POLAMPRRT(Search):
                 if self.reachable(int(node), goal):
                     nodes.append(int(node))
                     goals.append(goal)
-            if not nodes:
-                continue
             added = []
-            for node, segment in zip(nodes, self.steer_to_states(nodes, np.array(goals))):
-                if segment.reached:
-                    added.append(tree.add(node, segment))
-                    if not self.settings.keep_all:
-                        break
+            if nodes:
+                for node, segment in zip(nodes, self.steer_to_states(nodes, np.array(goals))):
+                    if segment.reached:
+                        added.append(tree.add(node, segment))
+                        if not self.settings.keep_all:
+                            break
+            nearest = self.nearest(target)
+            if self.settings.wait > 0 and len(nearest):
+                node = int(nearest[0])
+                held = self.steer.hold(tree.states[node][None], [tree.steps[node]], self.settings.wait)[0]
+                if held.reached:
+                    tree.add(node, held)
             if added and self.try_goal(added):
                 return
 

@@ -141,6 +141,37 @@ def _steer_batch(starts, first_steps, targets, max_steps, n_inputs, weights, bia
                 break
 
 
+@numba.njit(cache=True)
+def _hold_batch(starts, first_steps, n_steps, static, lo, hi, npc_centers, geometry, width, height, p,
+                states, controls, lengths, outcomes):
+    """Brake as hard as allowed, steering held, and stand still for the rest of ``n_steps``."""
+    offset, hl, hw = geometry[0], geometry[1], geometry[2]
+    n_npcs = npc_centers.shape[1]
+    last_step = npc_centers.shape[0] - 1
+    car = np.empty(RECT)
+    new, wanted = np.empty((1, 5)), np.empty((1, 2))
+    a, w = np.array([-p[0]]), np.zeros(1)
+    for i in range(starts.shape[0]):
+        state = starts[i].copy()
+        states[i, 0] = state
+        outcomes[i], lengths[i] = REACHED, n_steps
+        for k in range(n_steps):
+            now = first_steps[i] + k
+            if now + 1 > last_step:
+                outcomes[i], lengths[i] = HORIZON, k
+                break
+            # brake towards zero speed (forwards or backwards) without overshooting
+            a[0] = -min(p[0], state[3] / p[5]) if state[3] >= 0.0 else min(p[0], -state[3] / p[5])
+            dynamics.step_into(state.reshape(1, 5), a, w, p, new, wanted)
+            state = new[0].copy()
+            states[i, k + 1] = state
+            controls[i, k, 0], controls[i, k, 1] = a[0], 0.0
+            _car_rect(state, offset, hl, hw, car)
+            if _collides(car, static, lo, hi, npc_centers[now + 1], n_npcs, hl, hw, width, height, True, True):
+                outcomes[i], lengths[i] = COLLISION, k + 1
+                break
+
+
 @dataclass
 class Segment:
     """One rollout: ``states`` (n + 1, 5) from the start state, ``controls`` (n, 2) between them,
@@ -213,5 +244,22 @@ class RLSteer:
                      env._geometry, env._sizes[0, 0], env._sizes[0, 1], env._offsets, env._range, env._params,
                      tol, states, controls, lengths, outcomes)
         self.rollouts += n
+        return self._segments(states, controls, lengths, outcomes, first_steps)
+
+    def hold(self, starts: np.ndarray, first_steps: np.ndarray, seconds: float) -> list[Segment]:
+        """Stop and wait ``seconds`` from each start (no policy: braking, then standing), checked
+        against the moving cars like a steer; "reached" means nothing hit the car."""
+        starts = np.ascontiguousarray(starts, dtype=np.float64).reshape(-1, 5)
+        first_steps = np.asarray(first_steps, dtype=np.int64).reshape(-1)
+        env, pr = self.problem.env, self.problem
+        n, steps = len(starts), max(int(round(seconds / pr.dt)), 1)
+        states, controls = np.empty((n, steps + 1, 5)), np.empty((n, steps, 2))
+        lengths, outcomes = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        _hold_batch(starts, first_steps, steps, env._static, env._box_lo[0], env._box_hi[0], pr.npc_centers,
+                    env._geometry, env._sizes[0, 0], env._sizes[0, 1], env._params, states, controls, lengths, outcomes)
+        return self._segments(states, controls, lengths, outcomes, first_steps)
+
+    @staticmethod
+    def _segments(states, controls, lengths, outcomes, first_steps) -> list[Segment]:
         return [Segment(states[i, :lengths[i] + 1].copy(), controls[i, :lengths[i]].copy(), int(first_steps[i]),
-                        OUTCOMES[outcomes[i]]) for i in range(n)]
+                        OUTCOMES[outcomes[i]]) for i in range(len(states))]

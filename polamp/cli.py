@@ -97,8 +97,9 @@ def _plan(args: argparse.Namespace) -> int:
     except (PlanningError, KeyError, ValueError) as exc:
         print(f"polamp plan: {exc}", file=sys.stderr)
         return 2
+    extra = {"wait": args.wait} if args.wait else {}
     result = plan_query(problem, policy, args.planner, seed=args.seed, time_limit=args.time_limit,
-                        max_samples=args.max_samples, progress=True)
+                        max_samples=args.max_samples, progress=True, **extra)
     args.out.mkdir(parents=True, exist_ok=True)
     print(json.dumps({"scene": scene, "task": args.task, "npcs": len(problem.npcs), **result.metrics()}, indent=2))
     from planners.show import plot_plan, replay
@@ -116,10 +117,14 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def plan_query(problem, policy, planner: str, **settings):
-    """Run the named planner ("rrt" or "astar") on ``problem``."""
+    """Run the named planner on ``problem``: "rrt" or "astar" (the paper's), or "astar+wait" (A*
+    with a 2 s stop-and-wait successor besides the primitives)."""
     from planners.astar import POLAMPAStar, AStarSettings
     from planners.rrt import POLAMPRRT, RRTSettings
 
+    if planner.endswith("+wait"):
+        planner = planner[:-len("+wait")]
+        settings = {"wait": 2.0, **{k: v for k, v in settings.items() if v is not None}}
     kinds = {"rrt": (POLAMPRRT, RRTSettings), "astar": (POLAMPAStar, AStarSettings)}
     if planner not in kinds:
         raise ValueError(f"planner must be one of {sorted(kinds)}, got {planner!r}")
@@ -189,6 +194,8 @@ def main(argv: list[str] | None = None) -> int:
                       help="the map's static tasks, no moving cars (map1-3)")
     plan.add_argument("--task", type=int, default=0, help="task index in the scene")
     plan.add_argument("--planner", choices=("rrt", "astar"), default="rrt")
+    plan.add_argument("--wait", type=float, default=0.0,
+                      help="seconds of a stop-and-wait successor/child besides the paper's (0: the paper's planners)")
     plan.add_argument("--seed", type=int, default=0)
     plan.add_argument("--checkpoint", type=Path, default=None,
                       help="SB3 .zip (default: the shipped static-stage policy, polamp_ppo_static.zip)")

@@ -228,3 +228,30 @@ def test_steer_with_lidar_deltas_is_an_episode_of_the_env():
     n = min(len(states), len(segment.states))
     assert n > 5
     np.testing.assert_allclose(segment.states[:n], np.array(states)[:n], atol=1e-5)
+
+
+def test_hold_brakes_to_a_stop_and_is_checked_against_npcs(net):
+    """A hold from 3 m/s stops in 0.6 s (a = -5 m/s^2): each step drives at its new speed, so
+    0.1 s x (2.5 + 2 + 1.5 + 1 + 0.5) = 0.75 m, hand-computed; it passes the verifier; an NPC
+    driving into the waiting car makes it a collision."""
+    from scenarios.scene import NPCScript
+
+    start = np.array([20.0, 20.0, 0.0, 3.0, 0.0])
+    problem = Problem(OPEN, start, [40.0, 20.0, 0.0])
+    held = RLSteer(net, problem).hold(start[None], [0], 2.0)[0]
+    assert held.reached and len(held.controls) == 20
+    assert held.end[3] == 0.0 and held.end[0] == pytest.approx(20.0 + 0.75, abs=1e-9)
+    assert held.states[6, 3] == 0.0 and held.states[5, 3] == pytest.approx(0.5)
+    traj = stitch([held], 0.1)
+    from planners.verify import verify
+    assert verify(traj, OPEN.size, np.zeros((0, 5)), np.zeros((0, len(traj), 3)), traj[-1, 1:6]).ok
+    oncoming = NPCScript(np.array([34.0, 20.0, math.pi, 4.0, 0.0]), np.zeros((1, 2)))  # reaches us in ~2 s
+    blocked = Problem(OPEN, start, [40.0, 20.0, 0.0], (oncoming,))
+    assert RLSteer(net, blocked).hold(start[None], [0], 3.0)[0].outcome == "collision"
+
+
+def test_astar_with_wait_plans_among_moving_cars(net):
+    problem = Problem.from_scene("map2-dyn-20", 0)
+    result = plan_astar(problem, net, wait=2.0, time_limit=60)
+    assert result.success, result.message
+    assert verify_trajectory(result.trajectory, problem).ok
