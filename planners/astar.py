@@ -42,6 +42,8 @@ class POLAMPAStar(Search):
     def __init__(self, problem: Problem, policy, settings: AStarSettings) -> None:
         super().__init__(problem, policy, settings)
         self.settings: AStarSettings = settings
+        # waiting only pays among moving cars; in a static scene it would just revisit states later
+        self.wait = settings.wait if len(problem.npcs) else 0.0
         g_max = problem.limits.gamma_max
         self.steering = np.linspace(-g_max, g_max, settings.n_steering)
 
@@ -58,7 +60,7 @@ class POLAMPAStar(Search):
         s = self.settings
         key = (int(math.floor(state[0] / s.cell)), int(math.floor(state[1] / s.cell)),
                int(math.floor((state[2] + math.pi) / s.heading_cell)))
-        return key + (int(step * self.problem.dt // s.wait),) if s.wait > 0 else key
+        return key + (int(step * self.problem.dt // self.wait),) if self.wait > 0 else key
 
     def _h(self, state: np.ndarray) -> float:
         return math.hypot(*(state[:2] - self.problem.goal[:2])) / self.settings.speed
@@ -77,11 +79,11 @@ class POLAMPAStar(Search):
             expansions += 1
             ends = self.primitives(node)
             self.count_samples(len(ends))
-            if not len(ends) and s.wait <= 0:
+            if not len(ends) and self.wait <= 0:
                 continue
             segments = self.steer_to_states([node] * len(ends), ends)
-            if s.wait > 0:
-                segments += self.steer.hold(tree.states[node][None], [tree.steps[node]], s.wait)
+            if self.wait > 0:
+                segments += self.steer.hold(tree.states[node][None], [tree.steps[node]], self.wait)
             new = []
             for segment in segments:
                 if not segment.reached:

@@ -137,7 +137,7 @@ class POLAMPRRT(Search):
                         if not self.settings.keep_all:
                             break
             nearest = self.nearest(target)
-            if self.settings.wait > 0 and len(nearest):
+            if self.settings.wait > 0 and len(nearest) and len(self.problem.npcs):  # waits pay only among NPCs
                 node = int(nearest[0])
                 held = self.steer.hold(tree.states[node][None], [tree.steps[node]], self.settings.wait)[0]
                 if held.reached:
