@@ -29,6 +29,7 @@ def main() -> None:
     parser.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / "dynamic_maps.jsonl")
     parser.add_argument("--figure", type=Path, default=ROOT / "docs" / "planning" / "dynamic_maps.png")
     parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    parser.add_argument("--shard", default="0/1", help="K/N: plan only every N-th query from the K-th (run N at once)")
     parser.add_argument("--report-only", action="store_true",
                         help="tabulate the results written so far without planning more (a partial sweep)")
     args = parser.parse_args()
@@ -36,7 +37,8 @@ def main() -> None:
     queries = [{"planner": p, "scene": f"{m}-dyn-{n}", "task": t, "seed": s, "map": m, "npcs": n}
                for n in counts for m in MAPS for t in range(args.tasks) for p, _ in PLANNERS
                for s in range(args.repeats if p == "rrt" else 1)]
-    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only)
+    shard = tuple(int(x) for x in args.shard.split("/"))
+    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only, shard=shard)
     partial = f" **Partial: {len(rows)} of {len(queries)} queries done.**" if len(rows) < len(queries) else ""
     lines = ["| map | NPCs | planner | queries | SR | TTR, s | samples | median runtime, s |",
              "|---|---:|---|---:|---:|---:|---:|---:|"]

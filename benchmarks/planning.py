@@ -23,7 +23,7 @@ from polamp.cli import plan_query  # noqa: E402
 
 
 def run_sweep(queries: list[dict], results: Path, checkpoint: str | None, time_limit: float,
-              run: bool = True) -> list[dict]:
+              run: bool = True, shard: tuple[int, int] = (0, 1)) -> list[dict]:
     """Each query: planner, scene, task, seed (plus any label keys). Returns the rows done
     (all of them unless ``run`` is False, which only reads what earlier runs wrote)."""
     results.parent.mkdir(parents=True, exist_ok=True)
@@ -33,7 +33,9 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | None, time_l
             if line.strip():
                 row = json.loads(line)
                 done[_key(row)] = row
-    todo = [q for q in queries if _key(q) not in done] if run else []
+    # shard (k, n): this process plans every n-th query from the k-th, so n processes can share
+    # one results file (each appends whole lines)
+    todo = [q for i, q in enumerate(queries) if _key(q) not in done and i % shard[1] == shard[0]] if run else []
     policy = policy_net(checkpoint) if todo else None
     problems: dict[tuple[str, int], Problem] = {}
     with results.open("a") as out:

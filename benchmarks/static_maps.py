@@ -28,13 +28,15 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=60.0)
     parser.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / "static_maps.jsonl")
     parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    parser.add_argument("--shard", default="0/1", help="K/N: plan only every N-th query from the K-th (run N at once)")
     parser.add_argument("--report-only", action="store_true",
                         help="tabulate the results written so far without planning more (a partial sweep)")
     args = parser.parse_args()
     queries = [{"planner": p, "scene": m, "task": t, "seed": s}
                for m in MAPS for t in range(args.tasks) for p, _ in PLANNERS
                for s in range(args.repeats if p == "rrt" else 1)]
-    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only)
+    shard = tuple(int(x) for x in args.shard.split("/"))
+    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only, shard=shard)
     partial = f" **Partial: {len(rows)} of {len(queries)} queries done.**" if len(rows) < len(queries) else ""
     feasibility = ROOT / "benchmarks" / "results" / "forward_feasibility.json"
     feasible = json.loads(feasibility.read_text()) if feasibility.exists() else {}
