@@ -10,36 +10,24 @@ finish: rerun the same command to continue.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
-from planning import ROOT, fmt, machine_line, run_sweep, summarise, write_section
+from planning import ROOT, fmt, machine_line, summarise, sweep, sweep_parser, write_section
 
 MAPS = ("map2", "map3")
 PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("astar+wait", "POLAMP-A* + 2 s wait"))
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=10, help="RRT seeds per task")
+    parser = sweep_parser(__doc__, "dynamic_maps.jsonl", repeats=10, tasks=10)
     parser.add_argument("--counts", default="0,10,20,30,40,50,60,70")
-    parser.add_argument("--tasks", type=int, default=10)
-    parser.add_argument("--checkpoint", default=None)
-    parser.add_argument("--time-limit", type=float, default=60.0)
-    parser.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / "dynamic_maps.jsonl")
     parser.add_argument("--figure", type=Path, default=ROOT / "docs" / "planning" / "dynamic_maps.png")
-    parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
-    parser.add_argument("--shard", default="0/1", help="K/N: plan only every N-th query from the K-th (run N at once)")
-    parser.add_argument("--report-only", action="store_true",
-                        help="tabulate the results written so far without planning more (a partial sweep)")
     args = parser.parse_args()
     counts = [int(c) for c in args.counts.split(",")]
     queries = [{"planner": p, "scene": f"{m}-dyn-{n}", "task": t, "seed": s, "map": m, "npcs": n}
                for n in counts for m in MAPS for t in range(args.tasks) for p, _ in PLANNERS
                for s in range(args.repeats if p == "rrt" else 1)]
-    shard = tuple(int(x) for x in args.shard.split("/"))
-    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only, shard=shard)
-    partial = f" **Partial: {len(rows)} of {len(queries)} queries done.**" if len(rows) < len(queries) else ""
+    rows, partial = sweep(queries, args)
     lines = ["| map | NPCs | planner | queries | SR | TTR, s | samples | median runtime, s |",
              "|---|---:|---|---:|---:|---:|---:|---:|"]
     curves = {}

@@ -53,6 +53,31 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | None, time_l
     return [done[_key(q)] for q in queries if _key(q) in done]
 
 
+def sweep_parser(doc: str, results: str, repeats: int, tasks: int):
+    """The options every planning sweep takes (its own ones are added by the caller)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=repeats, help="RRT seeds per task (A* runs once)")
+    parser.add_argument("--tasks", type=int, default=tasks)
+    parser.add_argument("--checkpoint", default=None, help="SB3 .zip (default: the shipped static-stage policy)")
+    parser.add_argument("--time-limit", type=float, default=60.0)
+    parser.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / results)
+    parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    parser.add_argument("--shard", default="0/1", help="K/N: plan only every N-th query from the K-th (run N at once)")
+    parser.add_argument("--report-only", action="store_true",
+                        help="tabulate the results written so far without planning more (a partial sweep)")
+    return parser
+
+
+def sweep(queries: list[dict], args) -> tuple[list[dict], str]:
+    """Run (or only read) the sweep the parsed ``args`` describe; the rows and a 'partial' remark."""
+    shard = tuple(int(x) for x in args.shard.split("/"))
+    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only, shard=shard)
+    partial = f" **Partial: {len(rows)} of {len(queries)} queries done.**" if len(rows) < len(queries) else ""
+    return rows, partial
+
+
 def _key(row: dict) -> tuple:
     return row["planner"], row["scene"], row["task"], row["seed"]
 
@@ -78,4 +103,4 @@ def machine_line() -> str:
     return f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}"
 
 
-__all__ = ["run_sweep", "summarise", "fmt", "machine_line", "write_section", "ROOT"]
+__all__ = ["run_sweep", "sweep", "sweep_parser", "summarise", "fmt", "machine_line", "write_section", "ROOT"]

@@ -10,34 +10,20 @@ they finish: rerun the same command to continue an interrupted sweep.
 
 from __future__ import annotations
 
-import argparse
 import json
-from pathlib import Path
 
-from planning import ROOT, fmt, machine_line, run_sweep, summarise, write_section
+from planning import ROOT, fmt, machine_line, summarise, sweep, sweep_parser, write_section
 
 MAPS = ("map1", "map2", "map3")
 PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"))
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5, help="RRT seeds per task (paper: 30)")
-    parser.add_argument("--tasks", type=int, default=20)
-    parser.add_argument("--checkpoint", default=None, help="SB3 .zip (default: the shipped static-stage policy)")
-    parser.add_argument("--time-limit", type=float, default=60.0)
-    parser.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / "static_maps.jsonl")
-    parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
-    parser.add_argument("--shard", default="0/1", help="K/N: plan only every N-th query from the K-th (run N at once)")
-    parser.add_argument("--report-only", action="store_true",
-                        help="tabulate the results written so far without planning more (a partial sweep)")
-    args = parser.parse_args()
+    args = sweep_parser(__doc__, "static_maps.jsonl", repeats=5, tasks=20).parse_args()
     queries = [{"planner": p, "scene": m, "task": t, "seed": s}
                for m in MAPS for t in range(args.tasks) for p, _ in PLANNERS
                for s in range(args.repeats if p == "rrt" else 1)]
-    shard = tuple(int(x) for x in args.shard.split("/"))
-    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only, shard=shard)
-    partial = f" **Partial: {len(rows)} of {len(queries)} queries done.**" if len(rows) < len(queries) else ""
+    rows, partial = sweep(queries, args)
     feasibility = ROOT / "benchmarks" / "results" / "forward_feasibility.json"
     feasible = json.loads(feasibility.read_text()) if feasibility.exists() else {}
     lines = ["| map | planner | queries | SR | SR on forward-feasible tasks | TTR, s | samples | runtime, s | median runtime, s |",

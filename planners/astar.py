@@ -39,9 +39,10 @@ class AStarSettings(SearchSettings):
 class POLAMPAStar(Search):
     name = "POLAMP-A*"
 
+    settings: AStarSettings
+
     def __init__(self, problem: Problem, policy, settings: AStarSettings) -> None:
         super().__init__(problem, policy, settings)
-        self.settings: AStarSettings = settings
         # waiting only pays among moving cars; in a static scene it would just revisit states later
         self.wait = settings.wait if len(problem.npcs) else 0.0
         g_max = problem.limits.gamma_max

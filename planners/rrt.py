@@ -52,10 +52,7 @@ class RRTSettings(SearchSettings):
 
 class POLAMPRRT(Search):
     name = "POLAMP-RRT"
-
-    def __init__(self, problem: Problem, policy, settings: RRTSettings) -> None:
-        super().__init__(problem, policy, settings)
-        self.settings: RRTSettings = settings
+    settings: RRTSettings
 
     def random_pose(self) -> np.ndarray:
         """A pose where the car fits: uniform over the map, or (with probability goal_bias)

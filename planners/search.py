@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -124,7 +125,7 @@ class SearchSettings:
     progress: bool = False
 
 
-class Search:
+class Search(ABC):
     """One query's search state; subclasses grow the tree (``_run``)."""
 
     name = "search"
@@ -216,8 +217,9 @@ class Search:
             why += f"; {len(self.rejected)} paths failed verification, the first: {self.rejected[0]}"
         return PlanResult(success=False, trajectory=np.zeros((0, 8)), time_to_reach=None, message=why, **common)
 
+    @abstractmethod
     def _run(self) -> None:
-        raise NotImplementedError
+        """Grow the tree until the goal is reached (``self.found``), the limit, or the time budget."""
 
 
 def _wrap(a: float) -> float:

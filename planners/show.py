@@ -57,7 +57,7 @@ def plot_plan(problem: Problem, result: PlanResult, path: str | Path, npc_horizo
     return path
 
 
-def replay(problem: Problem, result: PlanResult, video: str | Path | None = None, progress: bool = False,
+def replay(problem: Problem, result: PlanResult, video: str | Path | None = None,
            screen: tuple[int, int] = (960, 576)) -> dict:
     """Drive the plan's controls in ``polamp-parking-v0`` (pymunk collision, the scene's NPCs),
     optionally saving the frames as a video; returns how the episode ended."""

@@ -93,6 +93,16 @@ def _forward(x, weights, biases, activations, out):
 
 
 @numba.njit(cache=True)
+def _drive(state, a, omega, p, static, lo, hi, npc_poses, geometry, width, height, car, new, wanted):
+    """One step of the car under (a, omega) into ``new[0]``; whether it then hits a box, the
+    border or an NPC at ``npc_poses`` (the shared tail of a steer step and a hold step)."""
+    dynamics.step_into(state.reshape(1, 5), a, omega, p, new, wanted)
+    _car_rect(new[0], geometry[0], geometry[1], geometry[2], car)
+    return _collides(car, static, lo, hi, npc_poses, npc_poses.shape[0], geometry[1], geometry[2],
+                     width, height, True, True)
+
+
+@numba.njit(cache=True)
 def _steer_batch(starts, first_steps, targets, max_steps, n_inputs, weights, biases, activations, static, lo, hi,
                  npc_centers, geometry, width, height, offsets, max_range, p, tolerance, states, controls,
                  lengths, outcomes):
@@ -127,12 +137,12 @@ def _steer_batch(starts, first_steps, targets, max_steps, n_inputs, weights, bia
                 obs[m] = obs32[m]
             _forward(obs, weights, biases, activations, action)
             control[0], control[1] = action[0] * p[0], action[1] * p[1]
-            dynamics.step_into(state.reshape(1, 5), control[:1], control[1:], p, new, wanted)
+            hit = _drive(state, control[:1], control[1:], p, static, lo, hi, npc_centers[now + 1], geometry,
+                         width, height, car, new, wanted)
             state = new[0].copy()
             states[i, k + 1] = state
             controls[i, k, 0], controls[i, k, 1] = control[0], control[1]
-            _car_rect(state, offset, hl, hw, car)
-            if _collides(car, static, lo, hi, npc_centers[now + 1], n_npcs, hl, hw, width, height, True, True):
+            if hit:
                 outcomes[i], lengths[i] = COLLISION, k + 1
                 break
             distance = math.hypot(targets[i, 0] - state[0], targets[i, 1] - state[1])
@@ -145,8 +155,6 @@ def _steer_batch(starts, first_steps, targets, max_steps, n_inputs, weights, bia
 def _hold_batch(starts, first_steps, n_steps, static, lo, hi, npc_centers, geometry, width, height, p,
                 states, controls, lengths, outcomes):
     """Brake as hard as allowed, steering held, and stand still for the rest of ``n_steps``."""
-    offset, hl, hw = geometry[0], geometry[1], geometry[2]
-    n_npcs = npc_centers.shape[1]
     last_step = npc_centers.shape[0] - 1
     car = np.empty(RECT)
     new, wanted = np.empty((1, 5)), np.empty((1, 2))
@@ -162,12 +170,11 @@ def _hold_batch(starts, first_steps, n_steps, static, lo, hi, npc_centers, geome
                 break
             # brake towards zero speed (forwards or backwards) without overshooting
             a[0] = -min(p[0], state[3] / p[5]) if state[3] >= 0.0 else min(p[0], -state[3] / p[5])
-            dynamics.step_into(state.reshape(1, 5), a, w, p, new, wanted)
+            hit = _drive(state, a, w, p, static, lo, hi, npc_centers[now + 1], geometry, width, height, car, new, wanted)
             state = new[0].copy()
             states[i, k + 1] = state
             controls[i, k, 0], controls[i, k, 1] = a[0], 0.0
-            _car_rect(state, offset, hl, hw, car)
-            if _collides(car, static, lo, hi, npc_centers[now + 1], n_npcs, hl, hw, width, height, True, True):
+            if hit:
                 outcomes[i], lengths[i] = COLLISION, k + 1
                 break
 

@@ -108,7 +108,7 @@ def _plan(args: argparse.Namespace) -> int:
     result.to_json(problem, args.out / "plan.json")
     written.append(args.out / "plan.json")
     if result.success:
-        summary = replay(problem, result, args.out / "plan.mp4", progress=True)
+        summary = replay(problem, result, args.out / "plan.mp4")
         written.append(args.out / "plan.mp4")
         print(f"replayed in polamp-parking-v0: success {summary['is_success']}, collision {summary['is_collision']}, "
               f"largest state difference {summary['largest_state_difference']:.2g}")
