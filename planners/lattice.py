@@ -14,34 +14,9 @@ from __future__ import annotations
 import heapq
 import math
 
-import numba
 import numpy as np
 
-from polamp_env.batched import RECT, _car_rect, _collides
-from planners.problem import Problem
-
-
-@numba.njit(cache=True)
-def _arc_free(x, y, th, kappa, length, static, lo, hi, geometry, width, height, out):
-    """Drive ``length`` m at curvature ``kappa`` from (x, y, th); False if the car hits anything."""
-    n = max(int(math.ceil(length / 0.25)), 1)
-    car = np.empty(RECT)
-    state = np.zeros(5)
-    empty = np.zeros((0, 3))
-    for k in range(1, n + 1):
-        s = length * k / n
-        if abs(kappa) < 1e-12:
-            nx, ny, nth = x + s * math.cos(th), y + s * math.sin(th), th
-        else:
-            nth = th + kappa * s
-            nx = x + (math.sin(nth) - math.sin(th)) / kappa
-            ny = y - (math.cos(nth) - math.cos(th)) / kappa
-        state[0], state[1], state[2] = nx, ny, nth
-        _car_rect(state, geometry[0], geometry[1], geometry[2], car)
-        if _collides(car, static, lo, hi, empty, 0, geometry[1], geometry[2], width, height, True, False):
-            return False
-        out[0], out[1], out[2] = nx, ny, nth
-    return True
+from planners.problem import Problem, _arc_free
 
 
 def forward_path_exists(problem: Problem, step: float = 1.0, cell: float = 0.5, headings: int = 72,

@@ -10,11 +10,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 import scenarios
 from polamp_env import config as env_config
-from polamp_env.batched import BatchedParkingEnv
+from polamp_env.batched import RECT, BatchedParkingEnv, _car_rect, _collides
 from polamp_env.tasks import ConfigError
 from polamp_env.traffic import Traffic
 from scenarios.scene import NPCScript, Scene, Task
@@ -87,6 +88,14 @@ class Problem:
         """The car at ``state`` is inside the map and off every static box (moving cars ignored)."""
         return self.env._pose_problem(0, np.asarray(state, dtype=np.float64)) is None
 
+    def arc_is_free(self, state: np.ndarray, curvature: float, length: float) -> bool:
+        """The car driving ``length`` m at ``curvature`` (1/m, + to the left) from ``state`` stays
+        inside the map and off every static box (checked every quarter metre)."""
+        env = self.env
+        return bool(_arc_free(float(state[0]), float(state[1]), float(state[2]), float(curvature), float(length),
+                              env._static, env._box_lo[0], env._box_hi[0], env._geometry, env._sizes[0, 0],
+                              env._sizes[0, 1], np.zeros(3)))
+
     def npc_poses_at_steps(self, steps: np.ndarray) -> np.ndarray:
         """Body-centre poses ``(n_npcs, len(steps), 3)`` of every NPC at the given step indices."""
         steps = np.asarray(steps, dtype=np.int64)
@@ -94,6 +103,29 @@ class Problem:
             self.traffic.states_at_step(int(steps.max()))
             return self.traffic.centers_until(int(steps.max()))[:, steps]
         return self.npc_centers[steps].transpose(1, 0, 2)
+
+
+@numba.njit(cache=True)
+def _arc_free(x, y, th, kappa, length, static, lo, hi, geometry, width, height, out):
+    """Drive ``length`` m at curvature ``kappa`` from (x, y, th); False if the car hits anything."""
+    n = max(int(math.ceil(length / 0.25)), 1)
+    car = np.empty(RECT)
+    state = np.zeros(5)
+    empty = np.zeros((0, 3))
+    for k in range(1, n + 1):
+        s = length * k / n
+        if abs(kappa) < 1e-12:
+            nx, ny, nth = x + s * math.cos(th), y + s * math.sin(th), th
+        else:
+            nth = th + kappa * s
+            nx = x + (math.sin(nth) - math.sin(th)) / kappa
+            ny = y - (math.cos(nth) - math.cos(th)) / kappa
+        state[0], state[1], state[2] = nx, ny, nth
+        _car_rect(state, geometry[0], geometry[1], geometry[2], car)
+        if _collides(car, static, lo, hi, empty, 0, geometry[1], geometry[2], width, height, True, False):
+            return False
+        out[0], out[1], out[2] = nx, ny, nth
+    return True
 
 
 def _state(value, what: str) -> np.ndarray:

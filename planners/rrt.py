@@ -101,17 +101,12 @@ class POLAMPRRT(Search):
         """The tangent circle from ``node`` to ``target`` is wide enough and clear of static boxes."""
         origin = self.tree.states[node]
         delta = target[:2] - origin[:2]
-        distance, bearing = float(np.hypot(*delta)), _wrap(math.atan2(delta[1], delta[0]) - origin[2])
-        if distance < 2 * self._least_radius() * abs(math.sin(bearing)) - 1e-9:
+        chord, bearing = float(np.hypot(*delta)), _wrap(math.atan2(delta[1], delta[0]) - origin[2])
+        if chord < 2 * self._least_radius() * abs(math.sin(bearing)) - 1e-9:
             return False
-        n = max(int(distance), 1)
-        for k in range(1, n + 1):  # poses on the circle, about 1 m apart, the last one the target
-            f = k / n
-            chord, heading = distance * math.sin(bearing * f) / math.sin(bearing) if abs(bearing) > 1e-9 else distance * f, origin[2] + bearing * f
-            point = origin[:2] + chord * np.array([math.cos(heading), math.sin(heading)])
-            if not self.problem.pose_is_free(np.array([point[0], point[1], origin[2] + 2 * bearing * f, 0, 0])):
-                return False
-        return True
+        if abs(bearing) < 1e-9:
+            return self.problem.arc_is_free(origin, 0.0, chord)
+        return self.problem.arc_is_free(origin, 2 * math.sin(bearing) / chord, chord * bearing / math.sin(bearing))
 
     def _run(self) -> None:
         tree = self.tree

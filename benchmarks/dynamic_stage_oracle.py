@@ -1,0 +1,106 @@
+"""How far could waiting take a policy on the dynamic stage? A wait-then-go oracle.
+
+The dynamic stage's validation tasks (the 12 fragments, one adversarial NPC each) are where
+#4's target (85 % success) is missed. This asks how much of the gap is timing: for every task
+it stands the car still for w seconds (w = 0, 0.5, ..., ``--max-wait``) and then drives a
+policy to the goal (RL-Steer: exactly an env episode started at that step, against the NPC's
+known poses), within the episode's 300 steps in all. A task counts as solved by the oracle if
+some w works. So the oracle's rate is what a policy that had learnt only *when* to set off
+would reach, and a lower bound on how many tasks can be solved at all.
+
+    python benchmarks/dynamic_stage_oracle.py [--checkpoint agents/checkpoints/polamp_ppo_static.zip ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import sys
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+import scenarios
+from planners.problem import Problem
+from planners.search import policy_net
+from planners.steer import RLSteer
+
+sys.path.insert(0, str(Path(__file__).parent))
+from env_speed import write_section  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SETS = [f"fragment{k}-dyn-val" for k in range(12)]
+TOLERANCES = {"1 m / 20 deg": (1.0, math.radians(20)), "0.3 m / 10 deg": (0.3, math.radians(10))}
+
+
+def oracle(net, scene_names: list[str], waits: np.ndarray, episode_steps: int = 300) -> dict:
+    """Per tolerance: for each task, the shortest wait (s) after which the policy succeeds, or None."""
+    found = {name: [] for name in TOLERANCES}
+    for scene_name in tqdm(scene_names, desc="fragments", leave=False):
+        scene = scenarios.load(scene_name)
+        for task in scene.tasks:
+            problem = Problem(scene, task.start, task.goal, task.npcs, horizon=episode_steps * 0.1 + 1)
+            steer = RLSteer(net, problem)
+            starts, first_steps, limits = [], [], []
+            for w in waits:
+                if w == 0:
+                    starts.append(task.start), first_steps.append(0), limits.append(episode_steps)
+                    continue
+                held = steer.hold(task.start[None], [0], float(w))[0]
+                if not held.reached:   # the NPC runs into the standing car
+                    starts.append(None), first_steps.append(None), limits.append(None)
+                    continue
+                starts.append(held.end), first_steps.append(held.last_step), limits.append(episode_steps - held.last_step)
+            for name, tol in TOLERANCES.items():
+                best = None
+                for w, s, k, n in zip(waits, starts, first_steps, limits):
+                    if s is None or n <= 0:
+                        continue
+                    seg = steer.steer(np.asarray(s)[None], [k], task.goal[None], tol, n)[0]
+                    if seg.reached:
+                        best = float(w)
+                        break
+                found[name].append(best)
+    return found
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--checkpoint", nargs="+", default=["agents/checkpoints/polamp_ppo_static.zip",
+                                                            "runs/polamp4/best-dynamic.zip"])
+    parser.add_argument("--max-wait", type=float, default=10.0)
+    parser.add_argument("--out", default="benchmarks/results/dynamic_stage_oracle.json")
+    args = parser.parse_args()
+    waits = np.arange(0.0, args.max_wait + 1e-9, 0.5)
+    results = {}
+    for ckpt in args.checkpoint:
+        if not (ROOT / ckpt).exists() and not Path(ckpt).exists():
+            print(f"skipping {ckpt}: no such file")
+            continue
+        results[ckpt] = oracle(policy_net(ckpt), SETS, waits)
+    Path(args.out).write_text(json.dumps({"waits": waits.tolist(), "results": results}, indent=1))
+    lines = [f"## Dynamic stage: a wait-then-go oracle (`python benchmarks/dynamic_stage_oracle.py`)", "",
+             f"The {len(SETS)} fragments' dynamic validation tasks (one adversarial NPC each). \"go\": the policy "
+             "drives from the start at once (what the validation measures). \"wait, then go\": the car first stands "
+             f"still 0-{args.max_wait:g} s (0.5 s steps) and a task counts if some wait works, within 300 steps in "
+             f"all. {platform.machine()}, Python {platform.python_version()}, {date.today()}.", "",
+             "| policy | tolerance | tasks | go | wait, then go | median wait of the oracle's successes, s |",
+             "|---|---|---:|---:|---:|---:|"]
+    for ckpt, per_tol in results.items():
+        for name, best in per_tol.items():
+            n = len(best)
+            go = sum(b == 0.0 for b in best)
+            any_ = [b for b in best if b is not None]
+            median = f"{np.median(any_):.1f}" if any_ else "-"
+            lines.append(f"| `{ckpt}` | {name} | {n} | {100 * go / n:.1f} % | {100 * len(any_) / n:.1f} % | {median} |")
+    table = "\n".join(lines)
+    print(table)
+    write_section(ROOT / "BENCHMARKS.md", "dynamic_stage_oracle", table + "\n")
+
+
+if __name__ == "__main__":
+    main()
