@@ -1,11 +1,11 @@
 """POLAMP-RRT and POLAMP-A* on Map2 and Map3 with 0-70 moving cars: SR, TTR and samples vs
 the number of NPCs (the paper's dynamic figure), as a table and a PNG.
 
-    python benchmarks/dynamic_maps.py [--repeats 10] [--counts 0,10,...,70]
+    python benchmarks/dynamic_maps.py [--repeats 10] [--wait-repeats 3] [--counts 0,10,...,70]
 
 Each ``mapK-dyn-N`` scene holds 10 tasks (2 start-goal pairs x 5 NPC sets). RRT runs every
-task ``--repeats`` times, A* once. Results go to benchmarks/results/dynamic_maps.jsonl as they
-finish: rerun the same command to continue.
+task ``--repeats`` times (``--wait-repeats`` with the 2 s wait, not in the paper), A* once.
+Results go to benchmarks/results/dynamic_maps.jsonl as they finish: rerun the same command to continue.
 """
 
 from __future__ import annotations
@@ -15,18 +15,20 @@ from pathlib import Path
 from planning import ROOT, fmt, machine_line, summarise, sweep, sweep_parser, write_section
 
 MAPS = ("map2", "map3")
-PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("astar+wait", "POLAMP-A* + 2 s wait"))
+PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("rrt+wait", "POLAMP-RRT + 2 s wait"),
+            ("astar+wait", "POLAMP-A* + 2 s wait"))
 
 
 def main() -> None:
     parser = sweep_parser(__doc__, "dynamic_maps.jsonl", repeats=10, tasks=10)
     parser.add_argument("--counts", default="0,10,20,30,40,50,60,70")
+    parser.add_argument("--wait-repeats", type=int, default=3, help="seeds per task for RRT with the 2 s wait")
     parser.add_argument("--figure", type=Path, default=ROOT / "docs" / "planning" / "dynamic_maps.png")
     args = parser.parse_args()
     counts = [int(c) for c in args.counts.split(",")]
     queries = [{"planner": p, "scene": f"{m}-dyn-{n}", "task": t, "seed": s, "map": m, "npcs": n}
                for n in counts for m in MAPS for t in range(args.tasks) for p, _ in PLANNERS
-               for s in range(args.repeats if p == "rrt" else 1)]
+               for s in range({"rrt": args.repeats, "rrt+wait": args.wait_repeats}.get(p, 1))]
     rows, partial = sweep(queries, args)
     lines = ["| map | NPCs | planner | queries | SR | TTR, s | samples | median runtime, s |",
              "|---|---:|---|---:|---:|---:|---:|---:|"]
@@ -41,10 +43,11 @@ def main() -> None:
     table = "\n".join(lines)
     print(table)
     _figure(curves, args.figure)
-    cmd = f"python benchmarks/dynamic_maps.py --repeats {args.repeats} --counts {args.counts}"
+    cmd = (f"python benchmarks/dynamic_maps.py --repeats {args.repeats} --wait-repeats {args.wait_repeats} "
+           f"--counts {args.counts}")
     write_section(args.out, "dynamic_maps", (
         f"## Planning among moving cars (`{cmd}`)\n\n"
-        f"{args.tasks} tasks per point, RRT {args.repeats} seeds per task, A* once; time limit {args.time_limit:g} s; "
+        f"{args.tasks} tasks per point, RRT {args.repeats} seeds per task ({args.wait_repeats} with the wait), A* once; time limit {args.time_limit:g} s; "
         f"target: SR >= 92 % up to 50 NPCs. Figure: `{args.figure.relative_to(ROOT)}`. {machine_line()}.{partial}\n\n{table}\n"))
 
 

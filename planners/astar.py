@@ -31,9 +31,6 @@ class AStarSettings(SearchSettings):
     epsilon: float = 2.0         # weight on h
     cell: float = 1.0            # m
     heading_cell: float = math.pi / 12
-    # > 0: also a "stop and wait this many seconds" successor (not in the paper, whose policy
-    # brakes by itself; A*-CMP has such primitives), and states then differ by time too
-    wait: float = 0.0
 
 
 class POLAMPAStar(Search):
@@ -43,8 +40,6 @@ class POLAMPAStar(Search):
 
     def __init__(self, problem: Problem, policy, settings: AStarSettings) -> None:
         super().__init__(problem, policy, settings)
-        # waiting only pays among moving cars; in a static scene it would just revisit states later
-        self.wait = settings.wait if len(problem.npcs) else 0.0
         g_max = problem.limits.gamma_max
         self.steering = np.linspace(-g_max, g_max, settings.n_steering)
 
@@ -61,6 +56,7 @@ class POLAMPAStar(Search):
         s = self.settings
         key = (int(math.floor(state[0] / s.cell)), int(math.floor(state[1] / s.cell)),
                int(math.floor((state[2] + math.pi) / s.heading_cell)))
+        # with waiting, the same place later is another state: key it by time in wait-long bins
         return key + (int(step * self.problem.dt // self.wait),) if self.wait > 0 else key
 
     def _h(self, state: np.ndarray) -> float:

@@ -45,9 +45,6 @@ class RRTSettings(SearchSettings):
     turn_margin: float = 1.5
     # keep every neighbour's arrival (they were steered in one batch anyway), not only the nearest
     keep_all: bool = True
-    # > 0: each iteration the nearest node also gets a "stop and wait this many seconds" child
-    # (not in the paper, whose policy brakes by itself), so the tree can let moving cars pass
-    wait: float = 0.0
 
 
 class POLAMPRRT(Search):
@@ -123,17 +120,12 @@ class POLAMPRRT(Search):
                     goals.append(goal)
             added = []
             if nodes:
-                for node, segment in zip(nodes, self.steer_to_states(nodes, np.array(goals))):
+                for node, (hold, segment) in zip(nodes, self.steer_or_wait(
+                        nodes, np.array(goals), self.settings.node_tolerance, self.settings.node_steps)):
                     if segment.reached:
-                        added.append(tree.add(node, segment))
+                        added.append(self.add_edge(node, hold, segment))
                         if not self.settings.keep_all:
                             break
-            nearest = self.nearest(target)
-            if self.settings.wait > 0 and len(nearest) and len(self.problem.npcs):  # waits pay only among NPCs
-                node = int(nearest[0])
-                held = self.steer.hold(tree.states[node][None], [tree.steps[node]], self.settings.wait)[0]
-                if held.reached:
-                    tree.add(node, held)
             if added and self.try_goal(added):
                 return
 

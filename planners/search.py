@@ -120,6 +120,13 @@ class SearchSettings:
     # the cost of many failed 30 s rollouts). On tasks 0-9 of Map1-3 (RRT, seed 0) the cone
     # (pi/4, 1.2) solved 19 of 30, this one and (pi/3, 2.0) 20 of 30
     goal_cone: tuple[float, float] | None = (math.pi / 4, math.pi / 2)
+    # > 0, and only among moving cars (not in the paper, whose policy brakes by itself): the
+    # planner may stop and stand this many seconds. Every goal attempt (and every RRT
+    # extension) is steered both at once and after standing; A* also gets a stop-and-wait
+    # successor (A*-CMP has such primitives). On the dynamic stage's validation tasks, waiting
+    # 0-10 s before setting off lifts the static-stage policy from 24 % to 60 % success
+    # (benchmarks/dynamic_stage_oracle.py)
+    wait: float = 0.0
     time_limit: float | None = 60.0          # s of wall time; None for no limit
     seed: int = 0
     progress: bool = False
@@ -139,6 +146,8 @@ class Search(ABC):
         self.steer = RLSteer(policy, problem, settings.tolerance, settings.steer_steps)
         self.rng = np.random.default_rng(settings.seed)
         self.tree = Tree(problem.start)
+        # waiting only pays among moving cars; in a static scene it would just revisit states later
+        self.wait = settings.wait if len(problem.npcs) else 0.0
         self.samples = 0
         self.rejected: list[str] = []
         self.exhausted = False  # set by a search whose frontier emptied before its sample limit
@@ -160,15 +169,44 @@ class Search(ABC):
         s = self.settings
         return self.steer.steer(self.tree.states[nodes], self.tree.steps[nodes], targets, s.node_tolerance, s.node_steps)
 
+    def steer_or_wait(self, nodes: list[int], targets: np.ndarray, tolerance=None,
+                      max_steps: int | None = None) -> list[tuple[Segment | None, Segment]]:
+        """Per node (hold, segment): the steer at once, or (when ``wait`` is on and that fails)
+        after standing ``wait`` seconds (``hold``, None if not used); all in one batch."""
+        tree = self.tree
+        if not self.wait or not nodes:
+            segments = self.steer.steer(tree.states[nodes], tree.steps[nodes], targets, tolerance, max_steps)
+            return [(None, s) for s in segments]
+        holds = self.steer.hold(tree.states[nodes], tree.steps[nodes], self.wait)
+        waited = [i for i, h in enumerate(holds) if h.reached]
+        starts = np.concatenate([tree.states[nodes], np.array([holds[i].end for i in waited]).reshape(-1, 5)])
+        steps = np.concatenate([tree.steps[nodes], np.array([holds[i].last_step for i in waited], dtype=np.int64)])
+        segments = self.steer.steer(starts, steps, np.concatenate([targets, targets[waited]]), tolerance, max_steps)
+        out = [(None, s) for s in segments[:len(nodes)]]
+        for i, late in zip(waited, segments[len(nodes):]):
+            if not out[i][1].reached and late.reached:
+                out[i] = (holds[i], late)
+        return out
+
+    def add_edge(self, node: int, hold: Segment | None, segment: Segment, cost: float = 0.0) -> int:
+        """``segment`` below ``node``, through a standing node first when it was steered after a wait."""
+        if hold is not None:
+            node = self.tree.add(node, hold, cost=cost)
+        return self.tree.add(node, segment, cost=cost)
+
     def try_goal(self, nodes: list[int]) -> bool:
         """Steer to the goal from every node within D of it (one batch); keep the first verified plan."""
         tree, goal = self.tree, self.problem.goal
         near = [i for i in nodes if tree.alive[i] and self._goal_in_reach(tree.states[i])]
         if not near:
             return False
-        segments = self.steer.steer(tree.states[near], tree.steps[near], np.repeat(goal[None], len(near), 0))
-        for node, segment in zip(near, segments):
-            if segment.reached and tree.alive[node] and self._accept(node, segment):
+        attempts = self.steer_or_wait(near, np.repeat(goal[None], len(near), 0))
+        for node, (hold, segment) in zip(near, attempts):
+            if not (segment.reached and tree.alive[node]):
+                continue
+            if hold is not None:
+                node = tree.add(node, hold, cost=tree.cost[node])
+            if self._accept(node, segment):
                 return True
         return False
 

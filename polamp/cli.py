@@ -117,8 +117,8 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def plan_query(problem, policy, planner: str, **settings):
-    """Run the named planner on ``problem``: "rrt" or "astar" (the paper's), or "astar+wait" (A*
-    with a 2 s stop-and-wait successor besides the primitives)."""
+    """Run the named planner on ``problem``: "rrt" or "astar" (the paper's), or "rrt+wait" /
+    "astar+wait" (allowed to stop and stand 2 s among moving cars: ``SearchSettings.wait``)."""
     from planners.astar import POLAMPAStar, AStarSettings
     from planners.rrt import POLAMPRRT, RRTSettings
 
@@ -195,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     plan.add_argument("--task", type=int, default=0, help="task index in the scene")
     plan.add_argument("--planner", choices=("rrt", "astar"), default="rrt")
     plan.add_argument("--wait", type=float, default=0.0,
-                      help="seconds of a stop-and-wait successor/child besides the paper's (0: the paper's planners)")
+                      help="among moving cars, let the planner stop and stand this many seconds before a steer "
+                           "(0: the paper's planners)")
     plan.add_argument("--seed", type=int, default=0)
     plan.add_argument("--checkpoint", type=Path, default=None,
                       help="SB3 .zip (default: the shipped static-stage policy, polamp_ppo_static.zip)")

@@ -255,3 +255,23 @@ def test_astar_with_wait_plans_among_moving_cars(net):
     result = plan_astar(problem, net, wait=2.0, time_limit=60)
     assert result.success, result.message
     assert verify_trajectory(result.trajectory, problem).ok
+
+
+def test_waiting_lets_a_crossing_car_pass(net):
+    """An NPC creeps north across the car's straight line at 1 m/s: its body (rear axle 0.65 m
+    from the back, 3.15 m from the front) covers the car's lane y in [19, 21] from t = 1.85 s
+    to t = 7.65 s, hand-computed, just when the car would get there. Driving at once collides;
+    with an 8 s wait the planner's first goal attempt (from the start) stands, then drives."""
+    from scenarios.scene import NPCScript
+
+    creeper = NPCScript(np.array([20.0, 14.0, math.pi / 2, 1.0, 0.0]), np.zeros((40, 2)))
+    problem = Problem(OPEN, [8.0, 20.0, 0.0], [30.0, 20.0, 0.0], (creeper,))
+    direct = RLSteer(net, problem).steer(problem.start[None], [0], problem.goal[None])[0]
+    assert direct.outcome == "collision"
+    assert not plan_rrt(problem, net, max_samples=0).success
+    for planner in (plan_rrt, plan_astar):
+        result = planner(problem, net, wait=8.0, max_samples=0)
+        assert result.success, result.message
+        assert verify_trajectory(result.trajectory, problem).ok
+        standing = result.trajectory[:, 4] == 0.0
+        assert standing[:80].all() and not standing[90:].all()
