@@ -101,9 +101,15 @@ class POLAMPRRT(Search):
         chord, bearing = float(np.hypot(*delta)), _wrap(math.atan2(delta[1], delta[0]) - origin[2])
         if chord < 2 * self._least_radius() * abs(math.sin(bearing)) - 1e-9:
             return False
-        if abs(bearing) < 1e-9:
-            return self.problem.arc_is_free(origin, 0.0, chord)
-        return self.problem.arc_is_free(origin, 2 * math.sin(bearing) / chord, chord * bearing / math.sin(bearing))
+        n = max(int(chord), 1)
+        for k in range(1, n + 1):  # poses on the circle, about 1 m apart, the last one the target
+            f = k / n
+            along = chord * math.sin(bearing * f) / math.sin(bearing) if abs(bearing) > 1e-9 else chord * f
+            heading = origin[2] + bearing * f
+            point = origin[:2] + along * np.array([math.cos(heading), math.sin(heading)])
+            if not self.problem.pose_is_free(np.array([point[0], point[1], origin[2] + 2 * bearing * f, 0, 0])):
+                return False
+        return True
 
     def _run(self) -> None:
         tree = self.tree
