@@ -78,10 +78,11 @@ def main() -> None:
     waits = np.arange(0.0, args.max_wait + 1e-9, 0.5)
     results = {}
     for ckpt in args.checkpoint:
-        if not (ROOT / ckpt).exists() and not Path(ckpt).exists():
+        path = Path(ckpt) if Path(ckpt).exists() else ROOT / ckpt
+        if not path.exists():
             print(f"skipping {ckpt}: no such file")
             continue
-        results[ckpt] = oracle(policy_net(ckpt), SETS, waits)
+        results[ckpt] = oracle(policy_net(path), SETS, waits)
     Path(args.out).write_text(json.dumps({"waits": waits.tolist(), "results": results}, indent=1))
     lines = [f"## Dynamic stage: a wait-then-go oracle (`python benchmarks/dynamic_stage_oracle.py`)", "",
              f"The {len(SETS)} fragments' dynamic validation tasks (one adversarial NPC each). \"go\": the policy "

@@ -188,11 +188,11 @@ class Search(ABC):
                 out[i] = (holds[i], late)
         return out
 
-    def add_edge(self, node: int, hold: Segment | None, segment: Segment, cost: float = 0.0) -> int:
+    def add_edge(self, node: int, hold: Segment | None, segment: Segment) -> int:
         """``segment`` below ``node``, through a standing node first when it was steered after a wait."""
         if hold is not None:
-            node = self.tree.add(node, hold, cost=cost)
-        return self.tree.add(node, segment, cost=cost)
+            node = self.tree.add(node, hold)
+        return self.tree.add(node, segment)
 
     def try_goal(self, nodes: list[int]) -> bool:
         """Steer to the goal from every node within D of it (one batch); keep the first verified plan."""
