@@ -1,32 +1,83 @@
-"""Loading steering policies (SB3 checkpoints), with their spaces checked against the env."""
+"""Loading steering policies (SB3 checkpoints), with their spaces checked against the env.
+
+The shipped policies are SB3 PPO zips stored as weights only: the zip that ``PPO.save``
+writes, less its ``policy.optimizer.pth`` (the Adam moments, two thirds of the file and of no
+use to a steering policy). SB3's own ``PPO.load`` refuses such a file (it insists on the
+optimiser's state), so :func:`load_policy` rebuilds the model from the saved attributes and
+loads the network weights strictly; the optimiser starts fresh. Full checkpoints (a run's
+``latest.zip``, which training resumes from) still go through ``PPO.load``.
+"""
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 from stable_baselines3 import PPO
+from stable_baselines3.common.save_util import load_from_zip_file
 
 CHECKPOINTS = Path(__file__).parent / "checkpoints"
 SHIPPED = CHECKPOINTS / "polamp_ppo.zip"  # the empty stage (96 % at 0.3 m): the steer in open space
 # the static stage (90 % on the static fragments): the planners' default, since maps have boxes
 STATIC = CHECKPOINTS / "polamp_ppo_static.zip"
+OPTIMIZER_ENTRY = "policy.optimizer.pth"  # the member of an SB3 zip that holds the optimiser's state
 
 
 class CheckpointError(ValueError):
     """A checkpoint that is missing or does not fit the environment."""
 
 
+def write_weights_only(source: str | Path, out: str | Path) -> Path:
+    """Copy the SB3 zip ``source`` to ``out`` without its optimiser state: every other member
+    (the saved attributes, ``policy.pth``, version and system info) byte for byte, compressed."""
+    source, out = Path(source), Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    with zipfile.ZipFile(source) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        if "policy.pth" not in src.namelist():
+            raise CheckpointError(f"{source} holds no policy.pth: not an SB3 checkpoint")
+        for info in src.infolist():
+            if info.filename != OPTIMIZER_ENTRY:
+                dst.writestr(info.filename, src.read(info), compress_type=zipfile.ZIP_DEFLATED)
+    tmp.replace(out)
+    return out
+
+
+def is_weights_only(path: str | Path) -> bool:
+    """Whether the SB3 zip at ``path`` lacks the optimiser's state."""
+    with zipfile.ZipFile(path) as z:
+        return OPTIMIZER_ENTRY not in z.namelist()
+
+
+def _load_weights_only(path: Path, device: str) -> PPO:
+    """A PPO model from a weights-only zip, built as ``PPO.load`` builds one (its saved
+    attributes, then the networks), with the policy's weights loaded strictly."""
+    data, params, _ = load_from_zip_file(path, device=device)
+    if not data or "policy" not in params:
+        raise ValueError("the zip lacks the model's attributes or its policy weights")
+    data.get("policy_kwargs", {}).pop("device", None)  # the saved device is not ours
+    model = PPO(policy=data["policy_class"], env=None, device=device, _init_setup_model=False)
+    model.__dict__.update(data)
+    model._setup_model()
+    model.policy.load_state_dict(params["policy"])  # strict: every weight present, none extra
+    if model.use_sde:
+        model.policy.reset_noise()
+    return model
+
+
 def load_policy(path: str | Path | None = None, observation_space: gym.spaces.Box | None = None,
                 action_space: gym.spaces.Box | None = None, device: str = "cpu") -> PPO:
-    """An SB3 PPO checkpoint (the shipped one by default), refusing one whose spaces differ
-    from the env's: a policy fed the wrong observation layout steers silently wrong."""
+    """An SB3 PPO checkpoint (the shipped one by default; full or weights only), refusing one
+    whose spaces differ from the env's: a policy fed the wrong observation layout steers silently wrong."""
     path = Path(path) if path is not None else SHIPPED
-    if not path.exists() and not path.with_suffix(".zip").exists():
+    if not path.exists() and path.with_suffix(".zip").exists():
+        path = path.with_suffix(".zip")  # SB3's convention: the suffix may be left out
+    if not path.exists():
         raise CheckpointError(f"no checkpoint at {path}")
     try:
-        model = PPO.load(path, device=device)
+        model = _load_weights_only(path, device) if is_weights_only(path) else PPO.load(path, device=device)
     except Exception as exc:  # SB3 raises many kinds on a bad zip
         raise CheckpointError(f"{path} is not a readable SB3 PPO checkpoint: {exc}") from exc
     for what, expected, got in (("observation", observation_space, model.observation_space),

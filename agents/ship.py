@@ -1,36 +1,43 @@
-"""Ship a run's best checkpoint with the package, with a record of how it was made."""
+"""Ship a run's best checkpoint with the package, with a record of how it was made.
+
+The shipped file holds the policy's weights only: the run's SB3 zip less its optimiser state
+(``agents.policy.write_weights_only``), which ``agents.policy.load_policy`` loads.
+"""
 
 from __future__ import annotations
 
 import json
 import platform
-import shutil
 import time
 from pathlib import Path
 
 import polamp_env.config as env_config
 from agents.evaluate import evaluate, sb3_policy
-from agents.policy import SHIPPED, load_policy
+from agents.policy import OPTIMIZER_ENTRY, SHIPPED, load_policy, write_weights_only
 from agents.train import stage as make_stage
 
 
 def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED) -> dict:
-    """Copy ``best-<stage>.zip`` of the run to ``out`` and write ``<out>.json`` beside it: the
-    command, the run's per-stage steps, wall time and validation success, and a fresh
-    evaluation of the copied file on the stage's validation set at the paper's tolerance."""
+    """Copy ``best-<stage>.zip`` of the run to ``out`` as weights only (no optimiser state) and
+    write ``<out>.json`` beside it: the command, the run's per-stage steps, wall time and
+    validation success, and a fresh evaluation of the copied file on the stage's validation
+    set at the paper's tolerance."""
     run = Path(run_dir)
     source = run / f"best-{stage_name}.zip"
     state = json.loads((run / "state.json").read_text())
     if not source.exists() or stage_name not in state.get("best", {}):
         raise FileNotFoundError(f"{source} (or its entry in state.json) is missing: has the run validated that stage?")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(source, out)
+    write_weights_only(source, out)
     model = load_policy(out, *env_config.spaces(env_config.default_config()))
     current = make_stage(stage_name, 1)
     result = evaluate(sb3_policy(model), current.validation, {"max_steps": state["settings"]["max_steps"], **current.env},
                       name=f"{stage_name}-val")
     record = {
         "file": out.name,
+        "weights_only": True,
+        "contents": f"the policy's weights only: {source} without {OPTIMIZER_ENTRY} (the optimiser's state); "
+                    "load it with agents.policy.load_policy (SB3's PPO.load asks for the optimiser); "
+                    "training from it (--init-from) starts a fresh optimiser",
         "made_by": command,
         "settings": state["settings"],
         "best": state["best"][stage_name],

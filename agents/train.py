@@ -31,6 +31,7 @@ from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 from tqdm.auto import tqdm
 
 from agents.evaluate import Evaluation, evaluate, sb3_policy
+from agents.policy import load_policy
 from polamp_env.batched import BatchedParkingEnv
 from polamp_env.sb3 import PolampVecEnv
 from scenarios.generators import sample_empty_task
@@ -212,7 +213,8 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
                             policy_kwargs={"net_arch": list(settings.net_arch)}, tensorboard_log=str(run / "tb"),
                             device="cpu", verbose=0)
                 if settings.init_from:
-                    grow_into(model, PPO.load(settings.init_from, device="cpu"))
+                    # load_policy: the shipped checkpoints are weights only, which PPO.load refuses
+                    grow_into(model, load_policy(settings.init_from))
                     log(f"initialised from {settings.init_from}")
         else:
             model.set_env(venv)

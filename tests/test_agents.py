@@ -85,7 +85,7 @@ def test_init_from_a_shorter_observation_keeps_the_policy():
     from polamp_env.batched import BatchedParkingEnv
     from polamp_env.sb3 import PolampVecEnv
 
-    source = PPO.load(STATIC, device="cpu")
+    source = load_policy(STATIC)  # weights only: SB3's PPO.load would refuse it
     env = PolampVecEnv(BatchedParkingEnv(2, {"scene": "fragment3-dyn-val", "lidar": {"deltas": True}}))
     model = PPO("MlpPolicy", env, device="cpu", seed=1, policy_kwargs={"net_arch": [256, 256]})
     grow_into(model, source)
