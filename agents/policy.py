@@ -31,7 +31,8 @@ class CheckpointError(ValueError):
 
 def write_weights_only(source: str | Path, out: str | Path) -> Path:
     """Copy the SB3 zip ``source`` to ``out`` without its optimiser state: every other member
-    (the saved attributes, ``policy.pth``, version and system info) byte for byte, compressed."""
+    (the saved attributes, ``policy.pth``, version and system info) byte for byte, compressed,
+    with its time stamp kept, so the same source always gives the same file."""
     source, out = Path(source), Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
@@ -40,7 +41,8 @@ def write_weights_only(source: str | Path, out: str | Path) -> Path:
             raise CheckpointError(f"{source} holds no policy.pth: not an SB3 checkpoint")
         for info in src.infolist():
             if info.filename != OPTIMIZER_ENTRY:
-                dst.writestr(info.filename, src.read(info), compress_type=zipfile.ZIP_DEFLATED)
+                member = zipfile.ZipInfo(info.filename, date_time=info.date_time)
+                dst.writestr(member, src.read(info), compress_type=zipfile.ZIP_DEFLATED)
     tmp.replace(out)
     return out
 
