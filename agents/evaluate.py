@@ -60,7 +60,7 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], task_set, config: dict 
     env = BatchedParkingEnv(len(pairs), {**(config or {}), "scene": scenes, "task_index": None})
     for j, (scene_index, task) in enumerate(pairs):
         env.reset_one(j, task, scene_index)
-    obs = env._obs.copy()
+    obs = env.observations()
     n = len(pairs)
     outcome = np.zeros(n, dtype=np.int8)  # 0 running, 1 success, 2 collision, 3 timeout
     time_to_goal = np.full(n, np.nan)

@@ -10,13 +10,12 @@ import math
 import gymnasium as gym
 import numpy as np
 
+from polamp_env.core import DELTA_SCALE, POSITION_SCALE, REWARD_TERMS, ObsSpec
 from polamp_env.tasks import ConfigError
 from scenarios.kinematics import CarShape, VehicleLimits
 
-REWARD_TERMS = ("r_goal", "r_col", "r_field", "r_t", "r_backward", "r_vmax", "r_gammamax")
 FEATURES = ("dx", "dy", "dtheta", "dv", "dgamma", "theta", "v", "gamma", "a", "omega")
-POSITION_SCALE = 20.0  # m: goal offsets are divided by this to be O(1)
-DELTA_SCALE = 1.0  # m: a beam's change since the last step is divided by this (closing at 8 m/s is 0.8)
+CAR_FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h")  # per nearby car (nearest_cars)
 OFFSET_BOUND = 50.0  # the space's bound on a scaled goal offset: 1 km, beyond any map here
 
 
@@ -55,7 +54,11 @@ def default_config() -> dict:
         "reverse_speed": 2.0,      # m/s, the largest speed backwards when reverse is on
         # deltas: also observe each beam's change since the last step, so a single observation
         # shows which way the cars around are moving (the authors stacked 4 frames instead)
-        "lidar": {"beams": 39, "range": 20.0, "deltas": False},
+        # predict: seconds ahead at which the beams are cast again against the NPCs' known poses
+        # (the robot where it is now), so one observation shows where the moving cars will be
+        "lidar": {"beams": 39, "range": 20.0, "deltas": False, "predict": []},
+        # the K nearest NPC cars within lidar range, each as CAR_FEATURES in the robot's frame
+        "nearest_cars": 0,
         "reward_weights": [20.0, 8.0, 1.0, 0.1, 0.3, 0.5, 0.5],
         "goal_tolerance": {"distance": 0.3, "heading": math.pi / 18, "speed": None},
         "max_steps": 300,          # truncation
@@ -87,6 +90,13 @@ def check_config(c: dict) -> None:
         raise ConfigError(f"lidar needs range > 0 and beams >= 1, got {c['lidar']}")
     if not isinstance(c["lidar"]["deltas"], bool):
         raise ConfigError(f"lidar.deltas must be true or false, got {c['lidar']['deltas']!r}")
+    predict = c["lidar"]["predict"]
+    if not isinstance(predict, (list, tuple)) or not all(
+            isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) and t > 0 for t in predict):
+        raise ConfigError(f"lidar.predict must be a list of positive seconds, got {predict!r}")
+    k = c["nearest_cars"]
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
+        raise ConfigError(f"nearest_cars must be an integer >= 0, got {k!r}")
     if len(c["reward_weights"]) != len(REWARD_TERMS):
         raise ConfigError(f"reward_weights needs {len(REWARD_TERMS)} numbers {REWARD_TERMS}")
     if c["scene"] is None or (isinstance(c["scene"], list) and None in c["scene"]):
@@ -119,9 +129,17 @@ def beam_offsets(c: dict) -> np.ndarray:
     return 2.0 * np.pi * np.arange(n) / n
 
 
+def observation_spec(c: dict) -> ObsSpec:
+    """The observation layout the kernels fill (``polamp_env.core.observe``)."""
+    dt = float(c["limits"]["dt"])
+    predict = np.array([max(int(round(t / dt)), 1) for t in c["lidar"]["predict"]], dtype=np.int64)
+    return ObsSpec(beam_offsets(c), float(c["lidar"]["range"]), bool(c["lidar"]["deltas"]), predict,
+                   int(c["nearest_cars"]))
+
+
 def spaces(c: dict) -> tuple[gym.spaces.Box, gym.spaces.Box]:
-    """Observation space (ranges, then FEATURES, then the ranges' deltas if on; all scaled) and
-    action space ([-1, 1]^2)."""
+    """Observation space (ranges, FEATURES, then the optional channels in the order of
+    ``core.ObsSpec``; all scaled) and action space ([-1, 1]^2)."""
     n_beams = int(c["lidar"]["beams"])
     _, limits = vehicle_model(c)
     v_low = limits.v_min / limits.v_max
@@ -130,5 +148,13 @@ def spaces(c: dict) -> tuple[gym.spaces.Box, gym.spaces.Box]:
     if c["lidar"]["deltas"]:  # after the features, so their indices stay those of the plain layout
         bound = float(c["lidar"]["range"]) / DELTA_SCALE
         low, high = np.concatenate([low, np.full(n_beams, -bound)]), np.concatenate([high, np.full(n_beams, bound)])
+    n_ahead = len(c["lidar"]["predict"])
+    low, high = np.concatenate([low, np.zeros(n_beams * n_ahead)]), np.concatenate([high, np.ones(n_beams * n_ahead)])
+    if int(c["nearest_cars"]):
+        # presence, x, y (within range / POSITION_SCALE), relative vx, vy (/ v_max), cos, sin
+        reach = float(c["lidar"]["range"]) / POSITION_SCALE
+        car_low, car_high = [0, -reach, -reach, -3, -3, -1, -1], [1, reach, reach, 3, 3, 1, 1]
+        low = np.concatenate([low, np.tile(car_low, int(c["nearest_cars"]))])
+        high = np.concatenate([high, np.tile(car_high, int(c["nearest_cars"]))])
     observation = gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
     return observation, gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from polamp_env import dynamics
+from polamp_env import core
 from scenarios import kinematics
 from scenarios.kinematics import CarShape, VehicleLimits
 from scenarios.scene import NPCScript
@@ -30,7 +30,7 @@ class Traffic:
         self.controls = np.zeros((len(scripts), rows, 2))
         for i, s in enumerate(scripts):
             self.controls[i, :len(s.controls)] = s.controls
-        self._params = dynamics.params(limits, shape)
+        self._params = core.car_params(limits, shape)
         self._table = self.initial[None].copy()  # (steps + 1, n, 5), grown on demand
         self._centers = kinematics.center_pose(self._table, shape)
 
@@ -50,7 +50,7 @@ class Traffic:
         known = len(self._table)
         more = np.empty((length - known + 1,) + self.initial.shape)
         more[0] = self._table[-1]
-        dynamics.rollout_into(more, self.controls, known - 1, self.control_period, self._params)
+        core.rollout_into(more, self.controls, known - 1, self.control_period, self._params)
         self._table = np.concatenate([self._table, more[1:]])
         self._centers = np.concatenate([self._centers, kinematics.center_pose(more[1:], self.shape)])
 

@@ -86,7 +86,7 @@ def test_batched_env_matches_pymunk_env(kind):
     singles = [gym.make("polamp-parking-v0", config={**config, "task_index": j}) for j in range(n)]
     for j in range(n):
         batched.reset_one(j, scene.tasks[j], 0)
-    obs_b = batched._obs.copy()
+    obs_b = batched.observations()
     obs_s = np.array([env.reset(seed=j)[0] for j, env in enumerate(singles)])
     np.testing.assert_allclose(obs_b, obs_s, atol=1e-5)
     alive = np.ones(n, dtype=bool)

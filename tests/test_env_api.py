@@ -43,7 +43,7 @@ def test_second_import_is_harmless():
 def test_default_config_merges_with_user_config_and_reset_options():
     env = make_env(lidar={"range": 15.0}, max_steps=7)
     cfg = env.unwrapped.config
-    assert cfg["lidar"] == {"beams": 39, "range": 15.0, "deltas": False}  # nested keys merge, they do not replace
+    assert cfg["lidar"] == {"beams": 39, "range": 15.0, "deltas": False, "predict": []}  # nested keys merge, they do not replace
     assert cfg["reward_weights"] == PolampParkingEnv.default_config()["reward_weights"]
     env.reset(seed=0, options={"config": {"max_steps": 3}})
     for k in range(3):

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from polamp_env import dynamics
+from polamp_env import core
 from scenarios import kinematics
 from scenarios.kinematics import CarShape, VehicleLimits
 from tests.conftest import make_env
@@ -83,6 +83,6 @@ def test_compiled_kernel_equals_the_numpy_reference(rng):
     a, omega = rng.uniform(-8, 8, 500), rng.uniform(-0.5, 0.5, 500)
     ref, v_w, g_w = kinematics.step(states, a, omega, limits, shape)
     out, wanted = np.empty_like(states), np.empty((500, 2))
-    dynamics.step_into(states, a, omega, dynamics.params(limits, shape), out, wanted)
+    core.step_into(states, a, omega, core.car_params(limits, shape), out, wanted)
     np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12)
     np.testing.assert_allclose(wanted, np.column_stack([v_w, g_w]), rtol=0, atol=1e-12)

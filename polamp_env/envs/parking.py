@@ -10,63 +10,94 @@ world and an offscreen pygame renderer.
 
 from __future__ import annotations
 
+import copy
 import math
 
 import gymnasium as gym
 import numpy as np
 from highway_env.envs.common.abstract import AbstractEnv
+from highway_env.envs.common.observation import ObservationType
 
 from polamp_env import config as config_module
-from polamp_env import dynamics
-from polamp_env.config import DELTA_SCALE, POSITION_SCALE, REWARD_TERMS
+from polamp_env import core
+from polamp_env.core import REWARD_TERMS
 from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
 from polamp_env.world import World
 from scenarios import kinematics
 
-def _wrap(angle: float) -> float:
-    """A scalar angle wrapped into [-pi, pi) (the same rule as kinematics.wrap_angle)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+# highway-env's own defaults that describe its road simulation, which this env does not have:
+# its observation/action factories (our observation type is PolampObservation, our action is
+# (a, omega)), its simulation/policy frequencies (our step is limits.dt), its traffic and its viewer
+HIGHWAY_ONLY_KEYS = ("observation", "action", "simulation_frequency", "policy_frequency", "other_vehicles_type",
+                     "centering_position", "render_agent", "offscreen_rendering", "manual_control",
+                     "real_time_rendering", "neighbour_vehicles_connected_lanes")
+
+
+class PolampObservation(ObservationType):
+    """The env's observation as a highway-env observation type: pymunk casts the beams (now, and
+    against the NPCs' known poses ahead), ``polamp_env.core`` assembles every feature."""
+
+    def space(self) -> gym.spaces.Box:
+        return config_module.spaces(self.env.config)[0]
+
+    def observe(self) -> np.ndarray:
+        return self.env.observation()
 
 
 class PolampParkingEnv(AbstractEnv):
     """Drive from a start state to a goal state without touching anything.
 
-    Observation (float32, 49 values): 39 lidar ranges / range, then the paper's features
-    (dx, dy, dtheta, dv, dgamma, theta, v, gamma, a, omega), scaled to O(1). The goal offset
-    (dx, dy) is in the car's own frame, dtheta is the wrapped heading error and theta the
-    heading relative to the episode's start heading, so the observation does not change
-    when the whole scene is moved rigidly. Action: (a, omega) normalised to [-1, 1]^2.
+    Observation (float32, 49 values by default): 39 lidar ranges / range, then the paper's
+    features (dx, dy, dtheta, dv, dgamma, theta, v, gamma, a, omega), scaled to O(1), then the
+    optional channels the config turns on (``lidar.deltas``, ``lidar.predict``,
+    ``nearest_cars``). The goal offset (dx, dy) is in the car's own frame, dtheta is the
+    wrapped heading error and theta the heading relative to the episode's start heading, so
+    the observation does not change when the whole scene is moved rigidly. Action: (a, omega)
+    normalised to [-1, 1]^2.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
 
     @classmethod
     def default_config(cls) -> dict:
-        return config_module.default_config()
+        """highway-env's defaults (less those of its road simulation), then ours."""
+        config = super().default_config()
+        for key in HIGHWAY_ONLY_KEYS:
+            config.pop(key, None)
+        config.update(config_module.default_config())
+        return config
 
     def __init__(self, config: dict | None = None, render_mode: str | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         super().__init__(config, render_mode)
 
-    # ----------------------------------------------------------------- configuration
+    # ----------------------------------------------------------------- configuration (highway-env hooks)
     def configure(self, config: dict | None) -> None:
-        """Merge ``config`` into the current configuration, checking every value."""
+        """Merge ``config`` into the current configuration recursively, checking every value
+        (highway-env's ``dict.update`` would drop nested defaults and accept typos)."""
         if not config:
             return
         self.config = config_module.resolve(self.config, config)
+
+    def update_metadata(self, video_real_time_ratio: int = 2) -> None:
+        """Frames per second of videos: one frame per step of ``limits.dt``, played in real time."""
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / float(self.config["limits"]["dt"]))}
 
     def define_spaces(self) -> None:
         """The car, its limits, and the spaces; the spaces are rebuilt only when they change."""
         c = self.config
         self.car, self.limits = config_module.vehicle_model(c)
-        self._params = dynamics.params(self.limits, self.car)
-        self._beam_angles = config_module.beam_offsets(c)
-        key = (len(self._beam_angles), self.limits.v_min / self.limits.v_max)
+        self.params = core.car_params(self.limits, self.car)
+        self.obs_spec = config_module.observation_spec(c)
+        key = (len(self.obs_spec.offsets), self.limits.v_min / self.limits.v_max, self.obs_spec.deltas,
+               tuple(self.obs_spec.predict.tolist()), self.obs_spec.nearest, float(c["lidar"]["range"]))
         if getattr(self, "_spaces_key", None) != key:
             self._spaces_key = key
-            self.observation_space, self.action_space = config_module.spaces(c)
+            self.observation_type = PolampObservation(self)
+            self.observation_space = self.observation_type.space()
+            self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
     # ----------------------------------------------------------------- the scene
     @property
@@ -106,10 +137,13 @@ class PolampParkingEnv(AbstractEnv):
         self.scene_size = scene.size
         self.task = task
         self.traffic = Traffic(task.npcs, source.control_period, self.limits, self.car)
+        # the NPCs' body-centre poses (T, n, 3) over the episode and what the observation looks ahead
+        horizon = int(self.config["max_steps"]) + core.lookahead(self.obs_spec)
+        self.npc_table = np.ascontiguousarray(self.traffic.centers_until(horizon).transpose(1, 0, 2))
         self.world = self._world_for(scene.size, boxes, len(self.traffic))
         for state, what in ((task.start, "start"), (task.goal, "goal")):
             self._check_pose(state, what)
-        self.world.place_npcs(self.traffic.centers_at_step(0))
+        self.world.place_npcs(self.npc_table[0])
         if not self._is_free(self.world, task.start):
             raise ConfigError(f"the start {np.round(task.start[:3], 3).tolist()} overlaps a moving car at t = 0")
         self.state = np.array(task.start, dtype=np.float64)
@@ -122,6 +156,8 @@ class PolampParkingEnv(AbstractEnv):
         self.trajectory = [self.state.copy()]
         self.world.place_robot(self._center())
         self._distance = self._goal_distance()
+        self._last_ranges = np.zeros(len(self.obs_spec.offsets))
+        self._step_facts = None  # what the last step did, for the reward, termination and info hooks
 
     def _check_pose(self, state: np.ndarray, what: str) -> None:
         """A start or goal must keep the whole car inside the map and off every static box."""
@@ -134,20 +170,30 @@ class PolampParkingEnv(AbstractEnv):
 
     # ----------------------------------------------------------------- the loop
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        gym.Env.reset(self, seed=seed)
-        if options and "config" in options:
-            self.configure(options["config"])
-        self.define_spaces()
-        self.done = False
-        self._reset()
-        obs = self._observe()
-        info = {"is_success": False, "is_collision": False, "distance": self._distance,
-                "time": 0.0, **{t: 0.0 for t in REWARD_TERMS}}
-        if self.render_mode == "human":
-            self.render()
-        return obs, info
+        """highway-env's reset (config from ``options["config"]``, ``_reset``, the observation
+        type, ``_info``); a config that fails keeps the one before it, so the next reset works."""
+        before = copy.deepcopy(self.config)
+        try:
+            return super().reset(seed=seed, options=options)
+        except Exception:
+            self.config = before
+            self._task_source_config = None
+            raise
 
     def step(self, action):
+        """highway-env's step without its road: ``_simulate``, then the observation type and
+        the ``_reward``, ``_is_terminated``, ``_is_truncated`` and ``_info`` hooks."""
+        self._simulate(action)
+        obs = self.observation_type.observe()
+        reward = self._reward(action)
+        terminated, truncated = self._is_terminated(), self._is_truncated()
+        info = self._info(obs, action)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, info
+
+    def _simulate(self, action) -> None:
+        """One step of the car (``core.step_into``) and of the NPCs; collision by pymunk."""
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (2,):
             raise ValueError(f"action must have shape (2,) = (a, omega) in [-1, 1], got shape {action.shape}")
@@ -157,49 +203,51 @@ class PolampParkingEnv(AbstractEnv):
         self.control = np.array([min(max(a, -1.0), 1.0) * self.limits.a_max,
                                  min(max(omega, -1.0), 1.0) * self.limits.omega_max])
         new_state, wanted = np.empty((1, 5)), np.empty((1, 2))
-        dynamics.step_into(self.state[None], self.control[:1], self.control[1:], self._params, new_state, wanted)
+        core.step_into(self.state[None], self.control[:1], self.control[1:], self.params, new_state, wanted)
         self.state = new_state[0]
-        v_wanted, gamma_wanted = wanted[0].tolist()
         self.steps += 1
         self.time = self.steps * self.limits.dt
         self.trajectory.append(self.state.copy())
         if len(self.traffic):
-            self.world.place_npcs(self.traffic.centers_at_step(self.steps))
+            self.world.place_npcs(self._npc_poses(self.steps))
         self.world.place_robot(self._center())
         collided = self.world.robot_collides()
         last_distance, self._distance = self._distance, self._goal_distance()
-        success = not collided and self._goal_reached()
-        v = float(self.state[3])
-        terms = {
-            "r_goal": float(success),
-            "r_col": -float(collided),
-            "r_field": last_distance - self._distance,
-            "r_t": -1.0,
-            "r_backward": -float(v < 0),
-            "r_vmax": -float(v_wanted > self.limits.v_max or v_wanted < self.limits.v_min < 0),
-            "r_gammamax": -float(abs(gamma_wanted) > self.limits.gamma_max),
-        }
-        reward = float(sum(w * terms[t] for w, t in zip(self.config["reward_weights"], REWARD_TERMS)))
-        terminated = success or collided
-        truncated = not terminated and self.steps >= int(self.config["max_steps"])
-        self.done = terminated or truncated
-        info = {"is_success": success, "is_collision": collided, "distance": self._distance,
-                "time": self.time, **terms}
-        obs = self._observe()
-        if self.render_mode == "human":
-            self.render()
-        return obs, reward, terminated, truncated, info
+        tol = self.config["goal_tolerance"]
+        tolerance = np.array([tol["distance"], tol["heading"], -1.0 if tol["speed"] is None else tol["speed"]])
+        success = not collided and bool(core.goal_reached(self.state, self.goal, tolerance))
+        self._step_facts = (success, collided, last_distance, self._distance, float(self.state[3]), wanted[0])
+
+    def _rewards(self, action=None) -> dict[str, float]:
+        """The paper's reward terms of the last step (``core.reward_into``), unweighted."""
+        return dict(zip(REWARD_TERMS, self._reward_terms()[1].tolist()))
+
+    def _reward(self, action=None) -> float:
+        return self._reward_terms()[0]
+
+    def _reward_terms(self) -> tuple[float, np.ndarray]:
+        terms = np.zeros(len(REWARD_TERMS))
+        if self._step_facts is None:
+            return 0.0, terms
+        weights = np.asarray(self.config["reward_weights"], dtype=np.float64)
+        total = core.reward_into(*self._step_facts, self.params, weights, terms)
+        return float(total), terms
+
+    def _is_terminated(self) -> bool:
+        """Success or collision."""
+        return self._step_facts is not None and (self._step_facts[0] or self._step_facts[1])
+
+    def _is_truncated(self) -> bool:
+        return not self._is_terminated() and self.steps >= int(self.config["max_steps"])
+
+    def _info(self, obs, action=None) -> dict:
+        success, collided = (False, False) if self._step_facts is None else self._step_facts[:2]
+        self.done = self._is_terminated() or self._is_truncated()
+        return {"is_success": success, "is_collision": collided, "distance": self._distance,
+                "time": self.time, **self._rewards(action)}
 
     def _goal_distance(self) -> float:
         return float(math.hypot(self.goal[0] - self.state[0], self.goal[1] - self.state[1]))
-
-    def _goal_reached(self) -> bool:
-        tol = self.config["goal_tolerance"]
-        heading_error = abs(_wrap(self.goal[2] - self.state[2]))
-        ok = self._distance <= tol["distance"] and heading_error <= tol["heading"]
-        if tol["speed"] is not None:
-            ok = ok and abs(self.goal[3] - self.state[3]) <= tol["speed"]
-        return bool(ok)
 
     def _center(self) -> tuple[float, float, float]:
         """The body centre (x, y, theta) of the robot, where its shape and its lidar sit."""
@@ -207,41 +255,30 @@ class PolampParkingEnv(AbstractEnv):
         d = self.car.center_offset
         return x + d * math.cos(theta), y + d * math.sin(theta), theta
 
+    def _npc_poses(self, step: int) -> np.ndarray:
+        return self.npc_table[min(step, len(self.npc_table) - 1)]
+
     def lidar_angles(self) -> np.ndarray:
         """World-frame angles of the beams: evenly over 360 degrees, the first straight ahead."""
-        return self.state[2] + self._beam_angles
+        return self.state[2] + self.obs_spec.offsets
 
     def lidar_ranges(self) -> np.ndarray:
         """Metres to the first obstacle along each beam, cast from the body centre."""
-        return self.world.lidar(self._center()[:2], self.lidar_angles(), float(self.config["lidar"]["range"]))
+        return self.world.lidar(self._center()[:2], self.lidar_angles(), self.obs_spec.max_range)
 
-    def _observe(self) -> np.ndarray:
-        (x, y, theta, v, gamma), (gx, gy, gtheta, gv, ggamma) = self.state.tolist(), self.goal.tolist()
-        a, omega = self.control.tolist()
-        lim = self.limits
-        c, s = math.cos(theta), math.sin(theta)
-        dx, dy = gx - x, gy - y
-        features = [
-            (c * dx + s * dy) / POSITION_SCALE,
-            (-s * dx + c * dy) / POSITION_SCALE,
-            _wrap(gtheta - theta) / math.pi,
-            (gv - v) / lim.v_max,
-            (ggamma - gamma) / lim.gamma_max,
-            _wrap(theta - self.start_heading) / math.pi,
-            v / lim.v_max,
-            gamma / lim.gamma_max,
-            a / lim.a_max,
-            omega / lim.omega_max,
-        ]
-        nb, lidar = len(self._beam_angles), self.config["lidar"]
+    def observation(self) -> np.ndarray:
+        """The observation now: pymunk casts the beams, ``core.assemble_into`` does the rest."""
         ranges = self.lidar_ranges()
-        obs = np.empty(nb + len(features) + (nb if lidar["deltas"] else 0), dtype=np.float32)
-        obs[:nb] = ranges / float(lidar["range"])
-        obs[nb:nb + len(features)] = features
-        if lidar["deltas"]:
-            last = ranges if self.steps == 0 else self._last_ranges
-            obs[nb + len(features):] = (ranges - last) / DELTA_SCALE
-            self._last_ranges = ranges
+        ahead = np.empty((len(self.obs_spec.predict), len(ranges)))
+        if len(self.obs_spec.predict):
+            for j, k in enumerate(self.obs_spec.predict.tolist()):  # the NPCs where they will be, the robot here
+                self.world.place_npcs(self._npc_poses(self.steps + k))
+                ahead[j] = self.lidar_ranges()
+            self.world.place_npcs(self._npc_poses(self.steps))
+        obs = np.empty(core.obs_size(self.obs_spec), dtype=np.float32)
+        core.assemble_into(ranges, ahead, self.state, self.goal, self.start_heading, self.control, self.npc_table,
+                           self.steps, len(self.traffic), self.params, self.obs_spec, obs, self._last_ranges,
+                           self.steps == 0)
         return obs
 
     # ----------------------------------------------------------------- rendering
