@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import copy
 import math
+import numbers
 
 import gymnasium as gym
 import numpy as np
 
 from polamp_env.core import DELTA_SCALE, POSITION_SCALE, REWARD_TERMS, ObsSpec
-from polamp_env.tasks import ConfigError
+from polamp_env.tasks import ConfigError, number_array, task_state
 from scenarios.kinematics import CarShape, VehicleLimits
 
 FEATURES = ("dx", "dy", "dtheta", "dv", "dgamma", "theta", "v", "gamma", "a", "omega")
@@ -20,12 +21,16 @@ OFFSET_BOUND = 50.0  # the space's bound on a scaled goal offset: 1 km, beyond a
 
 
 def merge(base: dict, update: dict, path: str = "") -> dict:
-    """``base`` updated by ``update`` recursively; unknown keys are an error, not ignored."""
+    """``base`` updated by ``update`` recursively; unknown keys are an error, not ignored, and so
+    is a plain value where a section (``limits``, ``lidar``, ...) belongs."""
     for key, value in update.items():
         if key not in base:
             known = ", ".join(sorted(base))
             raise ConfigError(f"unknown config key {path + key!r}; known keys: {known}")
-        if isinstance(base[key], dict) and isinstance(value, dict):
+        if isinstance(base[key], dict):
+            if not isinstance(value, dict):
+                known = ", ".join(sorted(base[key]))
+                raise ConfigError(f"{path + key} must be a dict with keys {known}, got {value!r}")
             merge(base[key], value, path + key + ".")
         else:
             base[key] = value
@@ -73,23 +78,31 @@ def default_config() -> dict:
 
 def resolve(base: dict, update: dict | None) -> dict:
     """``update`` merged into a copy of ``base``, checked."""
+    if update is not None and not isinstance(update, dict):
+        raise ConfigError(f"the config must be a dict, got {type(update).__name__}")
     merged = merge(copy.deepcopy(base), copy.deepcopy(dict(update or {})))
     check_config(merged)
     return merged
 
 
 def check_config(c: dict) -> None:
-    """Raise a ConfigError naming the first unusable value."""
+    """Raise a ConfigError naming the first unusable value: a wrong type (a string, a float
+    count, a non-bool flag) or a value the simulation cannot run with (NaN, inf, out of range)
+    would otherwise crash later or, worse, run silently wrong."""
     for key in ("length", "width", "wheelbase"):
-        if not c["vehicle"][key] > 0:
-            raise ConfigError(f"vehicle.{key} must be positive, got {c['vehicle'][key]!r}")
+        _positive(f"vehicle.{key}", c["vehicle"][key])
+    overhang = c["vehicle"]["rear_overhang"]
+    if not (_is_number(overhang) and 0 <= overhang < c["vehicle"]["length"]):
+        raise ConfigError(f"vehicle.rear_overhang must be a number in [0, vehicle.length), got {overhang!r}")
     for key, value in c["limits"].items():
-        if not value > 0:
-            raise ConfigError(f"limits.{key} must be positive, got {value!r}")
-    if not c["lidar"]["range"] > 0 or int(c["lidar"]["beams"]) < 1:
-        raise ConfigError(f"lidar needs range > 0 and beams >= 1, got {c['lidar']}")
-    if not isinstance(c["lidar"]["deltas"], bool):
-        raise ConfigError(f"lidar.deltas must be true or false, got {c['lidar']['deltas']!r}")
+        _positive(f"limits.{key}", value)
+    if not c["limits"]["gamma_max"] < math.pi / 2:
+        raise ConfigError(f"limits.gamma_max must be below pi/2, got {c['limits']['gamma_max']!r}")
+    _integer("lidar.beams", c["lidar"]["beams"], 1)
+    _positive("lidar.range", c["lidar"]["range"])
+    for key in ("border", "reverse", "show_lidar", "show_trajectories"):
+        _flag(key, c[key])
+    _flag("lidar.deltas", c["lidar"]["deltas"])
     predict = c["lidar"]["predict"]
     if not isinstance(predict, (list, tuple)) or not all(
             isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) and t > 0 for t in predict):
@@ -97,24 +110,105 @@ def check_config(c: dict) -> None:
     k = c["nearest_cars"]
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
         raise ConfigError(f"nearest_cars must be an integer >= 0, got {k!r}")
-    if len(c["reward_weights"]) != len(REWARD_TERMS):
-        raise ConfigError(f"reward_weights needs {len(REWARD_TERMS)} numbers {REWARD_TERMS}")
+    weights = number_array(c["reward_weights"])
+    if weights is None or weights.shape != (len(REWARD_TERMS),):
+        raise ConfigError(f"reward_weights must be {len(REWARD_TERMS)} numbers, one per term {REWARD_TERMS}, "
+                          f"got {c['reward_weights']!r}")
+    for i, w in enumerate(weights):
+        if not math.isfinite(w):
+            raise ConfigError(f"reward_weights[{i}] must be a finite number ({REWARD_TERMS[i]}), got {w!r}")
     if c["scene"] is None or (isinstance(c["scene"], list) and None in c["scene"]):
-        size = np.asarray(c["map_size"], dtype=float)
-        if size.shape != (2,) or not np.all(size > 0):
+        size = number_array(c["map_size"])
+        if size is None or size.shape != (2,) or not np.all(np.isfinite(size) & (size > 0)):
             raise ConfigError(f"map_size must be two positive numbers, got {c['map_size']!r}")
-    for key in ("max_steps", "control_period"):
-        if int(c[key]) < 1:
-            raise ConfigError(f"{key} must be >= 1, got {c[key]!r}")
-    if int(c["npc_count"]) < 0:
-        raise ConfigError(f"npc_count must be >= 0, got {c['npc_count']!r}")
+    for key in ("max_steps", "control_period", "screen_width", "screen_height"):
+        _integer(key, c[key], 1)
+    _integer("npc_count", c["npc_count"], 0)
+    if c["task_index"] is not None and not _is_integer(c["task_index"]):
+        raise ConfigError(f"task_index must be an integer or None, got {c['task_index']!r}")
+    if c["scaling"] is not None and not (_is_number(c["scaling"]) and 0 < c["scaling"] < math.inf):
+        raise ConfigError(f"scaling must be None or a finite positive number, got {c['scaling']!r}")
     tol = c["goal_tolerance"]
-    if not (tol["distance"] > 0 and tol["heading"] > 0) or (tol["speed"] is not None and not tol["speed"] >= 0):
-        raise ConfigError(f"goal_tolerance values must be positive, got {tol}")
-    if c["reverse"] and not c["reverse_speed"] > 0:
-        raise ConfigError(f"reverse_speed must be positive, got {c['reverse_speed']!r}")
+    for key in ("distance", "heading"):
+        if not (_is_number(tol[key]) and tol[key] > 0):
+            raise ConfigError(f"goal_tolerance.{key} must be a positive number, got {tol[key]!r}")
+    if tol["speed"] is not None and not (_is_number(tol["speed"]) and tol["speed"] >= 0):
+        raise ConfigError(f"goal_tolerance.speed must be None or a number >= 0, got {tol['speed']!r}")
+    _positive("reverse_speed", c["reverse_speed"])
+    _check_obstacles(c["obstacles"])
+    _check_npcs(c["npcs"])
     if (c["start"] is None) != (c["goal"] is None):
         raise ConfigError("give both start and goal, or neither")
+    if c["start"] is not None:
+        _, limits = vehicle_model(c)
+        for key in ("start", "goal"):
+            _check_state(key, c[key], limits)
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _is_integer(value: object) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def _positive(key: str, value: object) -> None:
+    if not (_is_number(value) and 0 < value < math.inf):
+        raise ConfigError(f"{key} must be a finite positive number, got {value!r}")
+
+
+def _integer(key: str, value: object, minimum: int) -> None:
+    if not _is_integer(value):
+        raise ConfigError(f"{key} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ConfigError(f"{key} must be >= {minimum}, got {value!r}")
+
+
+def _flag(key: str, value: object) -> None:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{key} must be true or false, got {value!r}")
+
+
+def _check_obstacles(obstacles: object) -> None:
+    wanted = "a list of [x, y, theta, length, width] rows"
+    if not isinstance(obstacles, (list, tuple, np.ndarray)):
+        raise ConfigError(f"obstacles must be {wanted}, got {obstacles!r}")
+    for i, row in enumerate(obstacles):
+        box = number_array(row)
+        if box is None or box.shape != (5,) or not np.all(np.isfinite(box)):
+            raise ConfigError(f"obstacles[{i}] must be 5 finite numbers [x, y, theta, length, width], got {row!r}")
+        if not (box[3] > 0 and box[4] > 0):
+            raise ConfigError(f"obstacles[{i}] needs a positive length and width, got {box[3]:g}, {box[4]:g}")
+
+
+def _check_npcs(npcs: object) -> None:
+    if not isinstance(npcs, (list, tuple)):
+        raise ConfigError(f"npcs must be a list of {{'state': [...], 'controls': [[a, omega], ...]}}, got {npcs!r}")
+    for i, npc in enumerate(npcs):
+        if not isinstance(npc, dict) or set(npc) != {"state", "controls"}:
+            got = ", ".join(sorted(map(str, npc))) if isinstance(npc, dict) else repr(npc)
+            raise ConfigError(f"npcs[{i}] needs the keys controls, state; got {got}")
+        state = number_array(npc["state"])
+        if state is None or state.shape != (5,) or not np.all(np.isfinite(state)):
+            raise ConfigError(f"npcs[{i}].state must be 5 finite numbers (x, y, theta, v, gamma), got {npc['state']!r}")
+        wanted = "an (n, 2) array of finite numbers (a, omega)"
+        controls = number_array(npc["controls"])
+        if controls is not None and controls.size and (controls.ndim != 2 or controls.shape[1] != 2):
+            raise ConfigError(f"npcs[{i}].controls must be {wanted}, got shape {controls.shape}")
+        if controls is None or not np.all(np.isfinite(controls)):
+            raise ConfigError(f"npcs[{i}].controls must be {wanted}, got {npc['controls']!r}")
+
+
+def _check_state(key: str, value: object, limits: VehicleLimits) -> None:
+    """An explicit start or goal must be a state the car can be in: outside the limits the
+    first observation leaves the observation space."""
+    _, _, _, v, gamma = task_state(value, key)
+    if not limits.v_min <= v <= limits.v_max:
+        hint = " (set reverse: true for negative speeds)" if v < 0 and limits.v_min == 0 else ""
+        raise ConfigError(f"{key} v {v:g} is outside [v_min, v_max] = [{limits.v_min:g}, {limits.v_max:g}]{hint}")
+    if not abs(gamma) <= limits.gamma_max:
+        raise ConfigError(f"{key} gamma {gamma:g} is beyond gamma_max = {limits.gamma_max:.4g} (limits.gamma_max)")
 
 
 def vehicle_model(c: dict) -> tuple[CarShape, VehicleLimits]:

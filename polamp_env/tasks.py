@@ -17,11 +17,37 @@ import numpy as np
 
 import scenarios
 from scenarios.generators import place_npcs, sample_empty_task
+from scenarios.geometry import inside_map
+from scenarios.kinematics import CarShape, footprint
 from scenarios.scene import Box, NPCScript, Scene, Task
 
 
 class ConfigError(ValueError):
     """A configuration value the environment cannot use."""
+
+
+def number_array(value: object) -> np.ndarray | None:
+    """``value`` as a float array, or None if it is not numbers: strings, bools, None and ragged
+    lists (numpy would raise a bare error on them, or quietly turn True into 1.0)."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        return None
+    return arr.astype(np.float64) if arr.dtype.kind in "iuf" else None
+
+
+def task_state(value: object, what: str) -> np.ndarray:
+    """An explicit start or goal as a rear-axle state (x, y, theta, v, gamma); 3 numbers are a
+    pose, the car at rest with its wheels straight."""
+    wanted = "5 numbers (x, y, theta, v, gamma) or 3 (x, y, theta: at rest)"
+    state = number_array(value)
+    if state is None:
+        raise ConfigError(f"task {what} must have {wanted}, got {value!r}")
+    if state.shape not in ((5,), (3,)):
+        raise ConfigError(f"task {what} must have {wanted}, got shape {state.shape}")
+    if not np.all(np.isfinite(state)):
+        raise ConfigError(f"task {what} must be finite, got {state.tolist()}")
+    return np.concatenate([state, np.zeros(5 - len(state))])
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,9 +84,14 @@ class TaskSource:
             Box(*row)  # validates sizes and finiteness with a clear message
         boxes = tuple(np.concatenate([s.box_array(), extra]) for s in scenes)
         tasks = tuple((i, j) for i, s in enumerate(scenes) for j in range(len(s.tasks)))
-        extra_npcs = tuple(NPCScript(np.asarray(n["state"]), np.asarray(n["controls"]).reshape(-1, 2))
+        # check_config made each controls an (n, 2) array or empty; reshape gives [] its 2 columns
+        extra_npcs = tuple(NPCScript(np.asarray(n["state"], dtype=np.float64),
+                                     np.asarray(n["controls"], dtype=np.float64).reshape(-1, 2))
                            for n in c["npcs"])
-        explicit = Task(c["start"], c["goal"], extra_npcs) if c["start"] is not None else None
+        _check_npcs_inside(extra_npcs, scenes, CarShape(**c["vehicle"]))
+        explicit = None
+        if c["start"] is not None:
+            explicit = Task(task_state(c["start"], "start"), task_state(c["goal"], "goal"), extra_npcs)
         index = c["task_index"]
         if index is not None and not 0 <= int(index) < len(tasks):
             raise ConfigError(f"task_index {index} out of range: the scene(s) hold {len(tasks)} tasks")
@@ -102,3 +133,15 @@ class TaskSource:
                                  control_period=self.control_period)
             task = Task(task.start, task.goal, task.npcs + tuple(npcs))
         return scene, task
+
+
+def _check_npcs_inside(npcs: tuple[NPCScript, ...], scenes: list[Scene], shape: CarShape) -> None:
+    """The config's NPCs join every task of every scene, so each must start inside every map
+    (the rule the scene reader applies to a file's NPCs)."""
+    for i, npc in enumerate(npcs):
+        car = footprint(npc.state, shape)
+        for scene in scenes:
+            if not inside_map(car, scene.size):
+                x, y, theta = npc.state[:3]
+                raise ConfigError(f"npcs[{i}].state: the NPC at ({x:.2f}, {y:.2f}, {theta:.3f}) leaves the map "
+                                  f"{scene.size} of scene {scene.name!r}")

@@ -29,6 +29,9 @@ from scenarios.scene import Box, NPCScript, Scene, Task
 
 FORMAT = "polamp-scene"
 VERSION = 1
+SCENE_KEYS = ("format", "version", "name", "size", "control_period", "boxes", "tasks", "meta")  # meta: free-form
+TASK_KEYS = ("start", "goal", "npcs")
+NPC_KEYS = ("state", "controls")
 
 
 class SceneError(ValueError):
@@ -67,6 +70,8 @@ def read(path: str | Path, validate: bool = True, shape: CarShape = CarShape()) 
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise SceneError(path, f"line {exc.lineno} column {exc.colno}", f"not valid JSON ({exc.msg})") from exc
+    except RecursionError as exc:  # the parser recurses once per nesting level; no scene nests deeply
+        raise SceneError(path, "file", "nested too deeply to be a scene (arrays or objects inside one another)") from exc
     scene = scene_from_dict(data, path)
     if validate:
         check_scene(scene, path, shape)
@@ -97,6 +102,15 @@ def _get(obj: Any, key: str, where: str, source: Any, kind: type | tuple) -> Any
     return value
 
 
+def _known_keys(obj: dict, known: tuple[str, ...], where: str, source: Any) -> None:
+    """A key the reader does not know is an error: a typo (``npc`` for ``npcs``) would
+    otherwise drop its value without a word."""
+    for key in obj:
+        if key not in known:
+            raise SceneError(source, where or "top level",
+                             f"unknown key {key!r}; known keys: {', '.join(sorted(known))}")
+
+
 def _join(where: str, key: str | int) -> str:
     return f"{where}[{key}]" if isinstance(key, int) else (f"{where}.{key}" if where else key)
 
@@ -120,6 +134,7 @@ def scene_from_dict(data: Any, source: Any = "<scene>") -> Scene:
         raise SceneError(source, "format", f"expected {FORMAT!r}, got {data.get('format')!r}")
     if data.get("version") != VERSION:
         raise SceneError(source, "version", f"unsupported version {data.get('version')!r} (this reader knows {VERSION})")
+    _known_keys(data, SCENE_KEYS, "", source)
     name = _get(data, "name", "", source, str)
     size = _numbers(_get(data, "size", "", source, list), 2, "size", source)
     if min(size) <= 0:
@@ -136,11 +151,15 @@ def scene_from_dict(data: Any, source: Any = "<scene>") -> Scene:
     tasks = []
     for i, raw in enumerate(_get(data, "tasks", "", source, list)):
         where = f"tasks[{i}]"
+        if isinstance(raw, dict):
+            _known_keys(raw, TASK_KEYS, where, source)
         start = _numbers(_get(raw, "start", where, source, list), 5, f"{where}.start", source)
         goal = _numbers(_get(raw, "goal", where, source, list), 5, f"{where}.goal", source)
         npcs = []
         for j, npc in enumerate(raw.get("npcs", [])) if isinstance(raw.get("npcs", []), list) else ():
             w = f"{where}.npcs[{j}]"
+            if isinstance(npc, dict):
+                _known_keys(npc, NPC_KEYS, w, source)
             state = _numbers(_get(npc, "state", w, source, list), 5, f"{w}.state", source)
             rows = _get(npc, "controls", w, source, list)
             controls = [_numbers(row, 2, f"{w}.controls[{k}]", source) for k, row in enumerate(rows)]
