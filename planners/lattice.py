@@ -16,16 +16,15 @@ import math
 
 import numpy as np
 
-from planners.problem import Problem, _arc_free
+from planners.problem import Problem, arc_free
+from scenarios.kinematics import wrap_angle
 
 
 def forward_path_exists(problem: Problem, step: float = 1.0, cell: float = 0.5, headings: int = 72,
                         radius_margin: float = 1.0, max_expansions: int = 400_000,
                         tolerance: tuple[float, float] = (0.5, math.pi / 18)) -> tuple[bool, int]:
     """(found, expansions): whether a forward-only path of arcs reaches the goal's tolerance."""
-    env, goal = problem.env, problem.goal
-    static, lo, hi = env._static, env._box_lo[0], env._box_hi[0]
-    width, height = env._sizes[0]
+    goal, packed, params = problem.goal, problem.packed, problem.params
     radius = problem.car.wheelbase / math.tan(problem.limits.gamma_max) * radius_margin
     kappas = (-1.0 / radius, 0.0, 1.0 / radius)
     out = np.zeros(3)
@@ -41,11 +40,11 @@ def forward_path_exists(problem: Problem, step: float = 1.0, cell: float = 0.5, 
         _, g, (x, y, th) = heapq.heappop(frontier)
         expansions += 1
         for kappa in kappas:
-            if not _arc_free(x, y, th, kappa, step, static, lo, hi, env._geometry, width, height, out):
+            if not arc_free(x, y, th, kappa, step, packed, params, out):
                 continue
             nx, ny, nth = float(out[0]), float(out[1]), float(out[2])
             if (math.hypot(nx - goal[0], ny - goal[1]) <= tolerance[0]
-                    and abs((nth - goal[2] + math.pi) % (2 * math.pi) - math.pi) <= tolerance[1]):
+                    and abs(wrap_angle(nth - goal[2])) <= tolerance[1]):
                 return True, expansions
             k = key(nx, ny, nth)
             if k in seen:

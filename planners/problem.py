@@ -1,8 +1,9 @@
 """A planning query: a map, a start, a goal and the moving cars, checked before any search.
 
-The query owns what every planner and the steer read: the batched env that holds the
-scene's arrays (static rectangles, map size, car model) and the NPCs' body-centre poses at
-every step of the planning horizon, ``Obs(t)`` as one table the compiled steer indexes.
+The query owns what every planner and the steer read: the scene packed for the simulation
+core (static rectangles in their grid, map size, border), the car's parameters, the
+observation layout, and the NPCs' body-centre poses at every step of the planning horizon,
+``Obs(t)`` as one table the compiled steer indexes.
 """
 
 from __future__ import annotations
@@ -15,8 +16,8 @@ import numpy as np
 
 import scenarios
 from polamp_env import config as env_config
-from polamp_env.batched import RECT, BatchedParkingEnv, _car_rect, _collides
-from polamp_env.tasks import ConfigError
+from polamp_env import core
+from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
 from scenarios.scene import NPCScript, Scene, Task
 
@@ -51,9 +52,13 @@ class Problem:
                                                  {**overrides, "scene": bare, "border": True})
         except ConfigError as exc:
             raise PlanningError(str(exc)) from exc
-        # one env slot: its arrays are the scene the steer runs in, and its pose checks name problems
-        self.env = BatchedParkingEnv(1, self.env_config)
-        self.car, self.limits = self.env.car, self.env.limits
+        c = self.env_config
+        self.car, self.limits = env_config.vehicle_model(c)
+        self.params = core.car_params(self.limits, self.car)
+        self.obs_spec = env_config.observation_spec(c)
+        self.observation_space, self.action_space = env_config.spaces(c)
+        boxes = TaskSource.from_config({**c, "start": None, "goal": None}).boxes[0]  # the scene's and config's boxes
+        self.packed = core.pack_scenes([boxes], [self.scene.size], border=True)
         self.dt = self.limits.dt
         self.horizon_steps = int(round(self.horizon / self.dt))
         traffic = Traffic(self.npcs, self.scene.control_period, self.limits, self.car)
@@ -61,11 +66,11 @@ class Problem:
         self.npc_centers = np.ascontiguousarray(traffic.centers_until(self.horizon_steps).transpose(1, 0, 2))
         self.traffic = traffic
         for state, what in ((self.start, "start"), (self.goal, "goal")):
-            problem = self.env._pose_problem(0, state)
+            problem = self.pose_problem(state)
             if problem:
                 raise PlanningError(f"the {what} {np.round(state[:3], 3).tolist()} puts the car {problem}")
         if len(self.npcs):
-            problem = self.env._pose_problem(0, self.start, self.npc_centers[0])
+            problem = self.pose_problem(self.start, self.npc_centers[0])
             if problem:
                 raise PlanningError(f"the start {np.round(self.start[:3], 3).tolist()} puts the car {problem}")
 
@@ -84,17 +89,20 @@ class Problem:
     def size(self) -> tuple[float, float]:
         return self.scene.size
 
+    def pose_problem(self, state: np.ndarray, npc_poses: np.ndarray | None = None) -> str | None:
+        """What is wrong with the car at ``state`` (off the map, in a box, on one of the cars at
+        ``npc_poses``), or None."""
+        return core.pose_problem(self.packed, 0, np.asarray(state, dtype=np.float64), self.params, npc_poses)
+
     def pose_is_free(self, state: np.ndarray) -> bool:
         """The car at ``state`` is inside the map and off every static box (moving cars ignored)."""
-        return self.env._pose_problem(0, np.asarray(state, dtype=np.float64)) is None
+        return self.pose_problem(state) is None
 
     def arc_is_free(self, state: np.ndarray, curvature: float, length: float) -> bool:
         """The car driving ``length`` m at ``curvature`` (1/m, + to the left) from ``state`` stays
         inside the map and off every static box (checked every quarter metre)."""
-        env = self.env
-        return bool(_arc_free(float(state[0]), float(state[1]), float(state[2]), float(curvature), float(length),
-                              env._static, env._box_lo[0], env._box_hi[0], env._geometry, env._sizes[0, 0],
-                              env._sizes[0, 1], np.zeros(3)))
+        return bool(arc_free(float(state[0]), float(state[1]), float(state[2]), float(curvature), float(length),
+                             self.packed, self.params, np.zeros(3)))
 
     def npc_poses_at_steps(self, steps: np.ndarray) -> np.ndarray:
         """Body-centre poses ``(n_npcs, len(steps), 3)`` of every NPC at the given step indices."""
@@ -106,12 +114,12 @@ class Problem:
 
 
 @numba.njit(cache=True)
-def _arc_free(x, y, th, kappa, length, static, lo, hi, geometry, width, height, out):
-    """Drive ``length`` m at curvature ``kappa`` from (x, y, th); False if the car hits anything."""
+def arc_free(x, y, th, kappa, length, packed, p, out):
+    """Drive ``length`` m at curvature ``kappa`` from (x, y, th) on map 0 of ``packed``; False if
+    the car hits a box or the border on the way (``out``: the last free pose reached)."""
     n = max(int(math.ceil(length / 0.25)), 1)
-    car = np.empty(RECT)
+    car = np.empty(core.RECT)
     state = np.zeros(5)
-    empty = np.zeros((0, 3))
     for k in range(1, n + 1):
         s = length * k / n
         if abs(kappa) < 1e-12:
@@ -121,8 +129,8 @@ def _arc_free(x, y, th, kappa, length, static, lo, hi, geometry, width, height, 
             nx = x + (math.sin(nth) - math.sin(th)) / kappa
             ny = y - (math.cos(nth) - math.cos(th)) / kappa
         state[0], state[1], state[2] = nx, ny, nth
-        _car_rect(state, geometry[0], geometry[1], geometry[2], car)
-        if _collides(car, static, lo, hi, empty, 0, geometry[1], geometry[2], width, height, True, False):
+        core.car_rect(state, p, car)
+        if core.hits_static(car, packed, 0):
             return False
         out[0], out[1], out[2] = nx, ny, nth
     return True

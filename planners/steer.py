@@ -16,10 +16,9 @@ import numba
 import numpy as np
 from numba.typed import List
 
-from polamp_env import dynamics
-from polamp_env.config import FEATURES
-from polamp_env.batched import RECT, _car_rect, _collides, _observe
 from planners.problem import PlanningError, Problem
+from polamp_env import core
+from polamp_env.config import FEATURES
 
 # outcome codes of one rollout
 REACHED, COLLISION, TIMEOUT, HORIZON = 0, 1, 2, 3
@@ -93,34 +92,21 @@ def _forward(x, weights, biases, activations, out):
 
 
 @numba.njit(cache=True)
-def _drive(state, a, omega, p, static, lo, hi, npc_poses, geometry, width, height, car, new, wanted):
-    """One step of the car under (a, omega) into ``new[0]``; whether it then hits a box, the
-    border or an NPC at ``npc_poses`` (the shared tail of a steer step and a hold step)."""
-    dynamics.step_into(state.reshape(1, 5), a, omega, p, new, wanted)
-    _car_rect(new[0], geometry[0], geometry[1], geometry[2], car)
-    return _collides(car, static, lo, hi, npc_poses, npc_poses.shape[0], geometry[1], geometry[2],
-                     width, height, True, True)
-
-
-@numba.njit(cache=True)
-def _steer_batch(starts, first_steps, targets, max_steps, n_inputs, weights, biases, activations, static, lo, hi,
-                 npc_centers, geometry, width, height, offsets, max_range, p, tolerance, states, controls,
-                 lengths, outcomes):
+def _steer_batch(starts, first_steps, targets, max_steps, n_inputs, weights, biases, activations, packed,
+                 npc_centers, p, spec, tolerance, states, controls, lengths, outcomes):
     """Roll every candidate out; ``states[i, :lengths[i] + 1]`` and ``controls[i, :lengths[i]]``."""
-    offset, hl, hw = geometry[0], geometry[1], geometry[2]
-    n_obs = n_inputs  # the plain layout, or with the ranges' deltas
     n_npcs = npc_centers.shape[1]
     last_step = npc_centers.shape[0] - 1
-    obs32 = np.empty(n_obs, dtype=np.float32)
-    obs = np.empty(n_obs)
+    obs32 = np.empty(n_inputs, dtype=np.float32)
+    obs = np.empty(n_inputs)
     action = np.empty(2)
-    car = np.empty(RECT)
+    car = np.empty(core.RECT)
     new, wanted = np.empty((1, 5)), np.empty((1, 2))
     control = np.zeros(2)
-    last = np.zeros(offsets.shape[0])
+    last = np.zeros(spec.offsets.shape[0])
     for i in range(starts.shape[0]):
         state = starts[i].copy()
-        state[3] = min(max(state[3], p[2]), p[3])
+        state[3] = min(max(state[3], p[core.V_MIN]), p[core.V_MAX])
         states[i, 0] = state
         control[0], control[1] = 0.0, 0.0
         heading0 = state[2]
@@ -130,35 +116,33 @@ def _steer_batch(starts, first_steps, targets, max_steps, n_inputs, weights, bia
             if now + 1 > last_step:
                 outcomes[i], lengths[i] = HORIZON, k
                 break
-            _car_rect(state, offset, hl, hw, car)
-            _observe(state, targets[i], heading0, control, car, static, lo, hi, npc_centers[now], n_npcs, hl, hw,
-                     width, height, True, offsets, max_range, p, obs32, last, k == 0)
-            for m in range(n_obs):
+            core.observe(state, targets[i], heading0, control, packed, 0, npc_centers, now, n_npcs, p, spec, obs32,
+                         last, k == 0)
+            for m in range(n_inputs):
                 obs[m] = obs32[m]
             _forward(obs, weights, biases, activations, action)
-            control[0], control[1] = action[0] * p[0], action[1] * p[1]
-            hit = _drive(state, control[:1], control[1:], p, static, lo, hi, npc_centers[now + 1], geometry,
-                         width, height, car, new, wanted)
+            control[0], control[1] = action[0] * p[core.A_MAX], action[1] * p[core.OMEGA_MAX]
+            hit = core.drive(state, control[:1], control[1:], p, packed, 0, npc_centers[now + 1], n_npcs, new,
+                             wanted, car)
             state = new[0].copy()
             states[i, k + 1] = state
             controls[i, k, 0], controls[i, k, 1] = control[0], control[1]
             if hit:
                 outcomes[i], lengths[i] = COLLISION, k + 1
                 break
-            distance = math.hypot(targets[i, 0] - state[0], targets[i, 1] - state[1])
-            if distance <= tolerance[0] and abs(dynamics._wrap(targets[i, 2] - state[2])) <= tolerance[1]:
+            if core.goal_reached(state, targets[i], tolerance):
                 outcomes[i], lengths[i] = REACHED, k + 1
                 break
 
 
 @numba.njit(cache=True)
-def _hold_batch(starts, first_steps, n_steps, static, lo, hi, npc_centers, geometry, width, height, p,
-                states, controls, lengths, outcomes):
+def _hold_batch(starts, first_steps, n_steps, packed, npc_centers, p, states, controls, lengths, outcomes):
     """Brake as hard as allowed, steering held, and stand still for the rest of ``n_steps``."""
     last_step = npc_centers.shape[0] - 1
-    car = np.empty(RECT)
+    n_npcs = npc_centers.shape[1]
+    car = np.empty(core.RECT)
     new, wanted = np.empty((1, 5)), np.empty((1, 2))
-    a, w = np.array([-p[0]]), np.zeros(1)
+    a, w = np.array([-p[core.A_MAX]]), np.zeros(1)
     for i in range(starts.shape[0]):
         state = starts[i].copy()
         states[i, 0] = state
@@ -169,8 +153,9 @@ def _hold_batch(starts, first_steps, n_steps, static, lo, hi, npc_centers, geome
                 outcomes[i], lengths[i] = HORIZON, k
                 break
             # brake towards zero speed (forwards or backwards) without overshooting
-            a[0] = -min(p[0], state[3] / p[5]) if state[3] >= 0.0 else min(p[0], -state[3] / p[5])
-            hit = _drive(state, a, w, p, static, lo, hi, npc_centers[now + 1], geometry, width, height, car, new, wanted)
+            a_max, dt = p[core.A_MAX], p[core.DT]
+            a[0] = -min(a_max, state[3] / dt) if state[3] >= 0.0 else min(a_max, -state[3] / dt)
+            hit = core.drive(state, a, w, p, packed, 0, npc_centers[now + 1], n_npcs, new, wanted, car)
             state = new[0].copy()
             states[i, k + 1] = state
             controls[i, k, 0], controls[i, k, 1] = a[0], 0.0
@@ -212,15 +197,15 @@ class RLSteer:
 
     def __init__(self, policy: PolicyNet, problem: Problem, tolerance: tuple[float, float] = (0.5, math.pi / 18),
                  max_steps: int | None = None) -> None:
-        env = problem.env
-        if policy.n_inputs != env.single_observation_space.shape[0]:
-            raise PlanningError(f"the policy takes {policy.n_inputs} observations, the env gives "
-                                f"{env.single_observation_space.shape[0]}")
-        ours, theirs = env.single_observation_space, policy.observation_space
-        V_INDEX = len(env._offsets) + FEATURES.index("v")  # noqa: N806
+        ours, theirs = problem.observation_space, policy.observation_space
+        if policy.n_inputs != ours.shape[0]:
+            raise PlanningError(f"the policy takes {policy.n_inputs} observations, the env gives {ours.shape[0]}")
+        if policy.n_actions != 2:
+            raise PlanningError(f"the policy gives {policy.n_actions} actions; RL-Steer needs 2 (a, omega)")
+        v_index = len(problem.obs_spec.offsets) + FEATURES.index("v")
         if not (np.allclose(ours.low, theirs.low) and np.allclose(ours.high, theirs.high)):
             hint = " (its speed feature goes below 0: it was trained with reverse on; plan with config={'reverse': True})" \
-                if theirs.low[V_INDEX] < 0 <= ours.low[V_INDEX] else ""
+                if theirs.low[v_index] < 0 <= ours.low[v_index] else ""
             raise PlanningError(f"the policy's observation bounds differ from the env's{hint}")
         if not (tolerance[0] > 0 and tolerance[1] > 0):
             raise PlanningError(f"steer tolerance must be positive, got {tolerance}")
@@ -239,17 +224,17 @@ class RLSteer:
         n = len(starts)
         if n == 0:
             return []
-        env, pr = self.problem.env, self.problem
+        pr = self.problem
         limit = self.max_steps if max_steps is None else int(max_steps)
         tol = self.tolerance if tolerance is None else np.array(tolerance, dtype=np.float64)
+        tol = np.array([tol[0], tol[1], -1.0])  # position and heading; any speed
         states = np.empty((n, limit + 1, 5))
         controls = np.empty((n, limit, 2))
         lengths = np.empty(n, dtype=np.int64)
         outcomes = np.empty(n, dtype=np.int64)
         _steer_batch(starts, first_steps, targets, limit, self.policy.n_inputs, self.policy.weights, self.policy.biases,
-                     self.policy.activations, env._static, env._box_lo[0], env._box_hi[0], pr.npc_centers,
-                     env._geometry, env._sizes[0, 0], env._sizes[0, 1], env._offsets, env._range, env._params,
-                     tol, states, controls, lengths, outcomes)
+                     self.policy.activations, pr.packed, pr.npc_centers, pr.params, pr.obs_spec, tol, states, controls,
+                     lengths, outcomes)
         self.rollouts += n
         return self._segments(states, controls, lengths, outcomes, first_steps)
 
@@ -258,12 +243,12 @@ class RLSteer:
         against the moving cars like a steer; "reached" means nothing hit the car."""
         starts = np.ascontiguousarray(starts, dtype=np.float64).reshape(-1, 5)
         first_steps = np.asarray(first_steps, dtype=np.int64).reshape(-1)
-        env, pr = self.problem.env, self.problem
+        pr = self.problem
         n, steps = len(starts), max(int(round(seconds / pr.dt)), 1)
         states, controls = np.empty((n, steps + 1, 5)), np.empty((n, steps, 2))
         lengths, outcomes = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-        _hold_batch(starts, first_steps, steps, env._static, env._box_lo[0], env._box_hi[0], pr.npc_centers,
-                    env._geometry, env._sizes[0, 0], env._sizes[0, 1], env._params, states, controls, lengths, outcomes)
+        _hold_batch(starts, first_steps, steps, pr.packed, pr.npc_centers, pr.params, states, controls, lengths,
+                    outcomes)
         return self._segments(states, controls, lengths, outcomes, first_steps)
 
     @staticmethod

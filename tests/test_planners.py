@@ -50,7 +50,7 @@ def test_steer_is_an_episode_of_the_batched_env(model, net, scene_name, task):
     segment = RLSteer(net, problem, tolerance=(0.3, math.pi / 18)).steer(problem.start[None], [0], problem.goal[None])[0]
     env = BatchedParkingEnv(1, {"scene": scene, "task_index": task})
     env.reset_one(0, scene.tasks[task], 0)
-    obs, states = env._obs.copy(), [env.state[0].copy()]
+    obs, states = env.observations(), [env.state[0].copy()]
     for _ in range(300):
         obs, _, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
         if terminated[0] or truncated[0]:
@@ -219,7 +219,7 @@ def test_steer_with_lidar_deltas_is_an_episode_of_the_env():
     segment = RLSteer(net, problem).steer(problem.start[None], [0], problem.goal[None], max_steps=60)[0]
     env = BatchedParkingEnv(1, config)
     env.reset_one(0, scenarios.load("map2-dyn-20").tasks[0], 0)
-    obs, states = env._obs.copy(), [env.state[0].copy()]
+    obs, states = env.observations(), [env.state[0].copy()]
     for _ in range(len(segment.controls)):
         obs, _, terminated, truncated, _ = env.step(model.predict(obs, deterministic=True)[0])
         if terminated[0] or truncated[0]:
