@@ -116,7 +116,7 @@ def check_config(c: dict) -> None:
                           f"got {c['reward_weights']!r}")
     for i, w in enumerate(weights):
         if not math.isfinite(w):
-            raise ConfigError(f"reward_weights[{i}] must be a finite number ({REWARD_TERMS[i]}), got {w!r}")
+            raise ConfigError(f"reward_weights[{i}] must be a finite number ({REWARD_TERMS[i]}), got {float(w)}")
     if c["scene"] is None or (isinstance(c["scene"], list) and None in c["scene"]):
         size = number_array(c["map_size"])
         if size is None or size.shape != (2,) or not np.all(np.isfinite(size) & (size > 0)):
