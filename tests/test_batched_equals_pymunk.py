@@ -75,13 +75,23 @@ def policy(rng, obs, straight):
     return np.array([rng.uniform(-0.3, 1.0), rng.uniform(-1, 1)])
 
 
-@pytest.mark.parametrize("kind", ["empty", "static", "dynamic", "dynamic+deltas"])
+CHANNELS = {"deltas": {"lidar": {"deltas": True}}, "predict": {"lidar": {"predict": [1.0, 2.0]}},
+            "nearest": {"nearest_cars": 2}}
+SIZES = {"": 49, "deltas": 88, "predict": 127, "nearest": 63}
+
+
+@pytest.mark.parametrize("kind", ["empty", "static", "dynamic", "dynamic+deltas", "dynamic+predict",
+                                  "dynamic+nearest"])
 def test_batched_env_matches_pymunk_env(kind):
-    """dynamic+deltas: the observation also holds each beam's change since the last step."""
-    rng = np.random.default_rng({"empty": 1, "static": 2, "dynamic": 3, "dynamic+deltas": 4}[kind])
-    scene = make_scene(rng, kind.split("+")[0])
+    """dynamic+deltas: the observation also holds each beam's change since the last step;
+    +predict: the beams cast against the NPCs' poses 1 s and 2 s ahead (pymunk casts them by
+    moving its NPC bodies there); +nearest: the two nearest NPCs' relative states."""
+    rng = np.random.default_rng({"empty": 1, "static": 2, "dynamic": 3, "dynamic+deltas": 4, "dynamic+predict": 5,
+                                 "dynamic+nearest": 6}[kind])
+    base, _, channel = kind.partition("+")
+    scene = make_scene(rng, base)
     n = len(scene.tasks)
-    config = {"scene": scene, "max_steps": 250, "lidar": {"deltas": kind.endswith("deltas")}}
+    config = {"scene": scene, "max_steps": 250, **CHANNELS.get(channel, {})}
     batched = BatchedParkingEnv(n, config)
     singles = [gym.make("polamp-parking-v0", config={**config, "task_index": j}) for j in range(n)]
     for j in range(n):
@@ -113,4 +123,4 @@ def test_batched_env_matches_pymunk_env(kind):
     assert counts["success"] >= 4, counts
     if kind != "empty":
         assert counts["collision"] >= 3, counts
-    assert obs_b.shape[1] == (88 if kind.endswith("deltas") else 49)
+    assert obs_b.shape[1] == SIZES[channel]
