@@ -1,4 +1,9 @@
-"""polamp: POLAMP (Policy Optimization to Learn Adaptive Motion Primitives) as a Python package."""
+"""polamp: POLAMP (Policy Optimization to Learn Adaptive Motion Primitives) as a Python package.
+
+It implements B. Angulo, A. Panov and K. Yakovlev, "Policy Optimization to Learn Adaptive
+Motion Primitives in Path Planning With Dynamic Obstacles", IEEE Robotics and Automation
+Letters, 2023. Lint configuration: ruff.toml (this file stays the only build file).
+"""
 
 from pathlib import Path
 
@@ -9,7 +14,9 @@ ROOT = Path(__file__).parent
 setup(
     name="polamp",
     version="0.1.0",
-    description="Learned steering (PPO) plugged into RRT and A* for kinodynamic planning among moving cars",
+    description=("POLAMP (Angulo, Panov, Yakovlev, IEEE RA-L 2023: Policy Optimization to Learn Adaptive Motion "
+                 "Primitives in Path Planning With Dynamic Obstacles): learned PPO steering plugged into RRT and A* "
+                 "for kinodynamic planning among moving cars"),
     long_description=(ROOT / "README.md").read_text() if (ROOT / "README.md").exists() else "",
     long_description_content_type="text/markdown",
     license="MIT",
@@ -36,7 +43,9 @@ setup(
         "tensorboard>=2.14",
     ],
     extras_require={
-        "test": ["pytest>=7", "nbclient>=0.9", "nbformat>=5.9", "ipykernel>=6.20"],
+        # ruff: `ruff check .` runs before the tests (README, .ci/run); one minor series, so that a new
+        # release's rules do not change the findings under CI
+        "test": ["pytest>=7", "nbclient>=0.9", "nbformat>=5.9", "ipykernel>=6.20", "ruff>=0.17,<0.18"],
         "notebooks": ["jupyter>=1.0", "ipykernel>=6.20"],
         "ray": ["ray[tune]>=2.9"],
     },

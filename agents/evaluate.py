@@ -34,8 +34,9 @@ class Evaluation:
         ttg = "-" if self.mean_time_to_goal is None else f"{self.mean_time_to_goal:.1f} s"
         return ("| task set | tasks | success | collision | timeout | mean time to goal | mean return |\n"
                 "|---|---:|---:|---:|---:|---:|---:|\n"
-                f"| {self.task_set} | {self.tasks} | {100 * self.success_rate:.1f} % | {100 * self.collision_rate:.1f} % | "
-                f"{100 * self.timeout_rate:.1f} % | {ttg} | {self.mean_return:.2f} |")
+                f"| {self.task_set} | {self.tasks} | {100 * self.success_rate:.1f} % | "
+                f"{100 * self.collision_rate:.1f} % | {100 * self.timeout_rate:.1f} % | {ttg} | "
+                f"{self.mean_return:.2f} |")
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2)

@@ -86,7 +86,8 @@ def load_policy(path: str | Path | None = None, observation_space: gym.spaces.Bo
                                 ("action", action_space, model.action_space)):
         if expected is None:
             continue
-        if got.shape != expected.shape or not (np.allclose(got.low, expected.low) and np.allclose(got.high, expected.high)):
+        if got.shape != expected.shape or not (np.allclose(got.low, expected.low)
+                                               and np.allclose(got.high, expected.high)):
             raise CheckpointError(f"{path}: its {what} space {got} does not match the env's {expected} "
                                   f"(shape {got.shape} vs {expected.shape})")
     return model

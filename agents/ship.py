@@ -30,8 +30,8 @@ def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED
     write_weights_only(source, out)
     model = load_policy(out, *env_config.spaces(env_config.default_config()))
     current = make_stage(stage_name, 1)
-    result = evaluate(sb3_policy(model), current.validation, {"max_steps": state["settings"]["max_steps"], **current.env},
-                      name=f"{stage_name}-val")
+    config = {"max_steps": state["settings"]["max_steps"], **current.env}
+    result = evaluate(sb3_policy(model), current.validation, config, name=f"{stage_name}-val")
     record = {
         "file": out.name,
         "weights_only": True,

@@ -1,9 +1,13 @@
 """Curriculum training of the steering policy with SB3 PPO (paper: "Curriculum policy learning").
 
+The paper: B. Angulo, A. Panov and K. Yakovlev, "Policy Optimization to Learn Adaptive
+Motion Primitives in Path Planning With Dynamic Obstacles", IEEE Robotics and Automation
+Letters, 2023.
+
 Three stages, each on the batched env: empty 40 x 40 m maps -> the 12 static fragments of
 Map1 -> the same fragments with one adversarial NPC. Inside a stage the goal tolerance
 tightens in steps (1.0 m / 20 deg -> 0.6 m / 15 deg -> 0.45 m / 12 deg -> the paper's 0.3 m / 10 deg), each
-step taken at 80 % validation success (DESIGN.md: this made the empty stage learnable in
+step taken at 80 % validation success (docs/design.md: this made the empty stage learnable in
 minutes); a stage ends when validation success at the paper's tolerance reaches its
 target, and the weights carry over to the next stage.
 
@@ -73,13 +77,14 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
     if name == "static":
         return Stage("static", [f"fragment{k}-train" for k in frags], [f"fragment{k}-val" for k in frags], 0.90)
     if name == "dynamic":
-        return Stage("dynamic", [f"fragment{k}-dyn-train" for k in frags], [f"fragment{k}-dyn-val" for k in frags], 0.85)
+        return Stage("dynamic", [f"fragment{k}-dyn-train" for k in frags], [f"fragment{k}-dyn-val" for k in frags],
+                     0.85)
     raise ValueError(f"unknown stage {name!r}: use empty, static or dynamic")
 
 
 @dataclass
 class TrainSettings:
-    """PPO and schedule settings; the defaults are the ones measured to work here (DESIGN.md)."""
+    """PPO and schedule settings; the defaults are the ones measured to work here (docs/design.md)."""
 
     n_envs: int = 128
     n_steps: int = 64
@@ -165,8 +170,10 @@ def _validate(model: PPO, current: Stage, settings: TrainSettings, tolerance) ->
     return evaluate(sb3_policy(model), current.validation, config, name=f"{current.name}-val")
 
 
-def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=print) -> dict:
-    """Train (or continue training) the run in ``run_dir``; returns its final state."""
+def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print) -> dict:
+    """Train (or continue training) the run in ``run_dir`` (with ``TrainSettings()`` unless
+    ``settings`` are given); returns its final state."""
+    settings = TrainSettings() if settings is None else settings
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
@@ -225,24 +232,28 @@ def train(run_dir: str | Path, settings: TrainSettings = TrainSettings(), log=pr
                     callback=_Progress(settings.eval_every, f"{current.name} tol {tolerance[0]:g} m"))
         state["timesteps"] = int(model.num_timesteps)
         result = _validate(model, current, settings, tolerance)
-        final = result if state["tolerance"] == len(tolerances) - 1 else _validate(model, current, settings, tolerances[-1])
+        at_last_step = state["tolerance"] == len(tolerances) - 1
+        final = result if at_last_step else _validate(model, current, settings, tolerances[-1])
         state["wall"] += time.time() - started
-        entry = {"timesteps": state["timesteps"], "stage": current.name, "tolerance": tolerance[0], "learning_rate": rate,
-                 "success": result.success_rate, "collision": result.collision_rate, "timeout": result.timeout_rate,
-                 "success_paper_tolerance": final.success_rate, "wall": state["wall"],
-                 "train_return": _mean(model.ep_info_buffer, "r"), "train_success": _mean(model.ep_info_buffer, "is_success")}
+        entry = {"timesteps": state["timesteps"], "stage": current.name, "tolerance": tolerance[0],
+                 "learning_rate": rate, "success": result.success_rate, "collision": result.collision_rate,
+                 "timeout": result.timeout_rate, "success_paper_tolerance": final.success_rate, "wall": state["wall"],
+                 "train_return": _mean(model.ep_info_buffer, "r"),
+                 "train_success": _mean(model.ep_info_buffer, "is_success")}
         state["history"].append(entry)
         for key in ("success", "collision", "success_paper_tolerance", "train_return", "train_success"):
             if entry[key] is not None:
                 model.logger.record(f"eval/{key}", entry[key])
         model.logger.dump(state["timesteps"])
-        log(f"[{current.name}] {state['timesteps']:,} steps, tol {tolerance[0]:g} m: val success {result.success_rate:.1%} "
-            f"(collisions {result.collision_rate:.1%}), at 0.3 m {final.success_rate:.1%}, {state['wall'] / 60:.1f} min")
+        log(f"[{current.name}] {state['timesteps']:,} steps, tol {tolerance[0]:g} m: "
+            f"val success {result.success_rate:.1%} (collisions {result.collision_rate:.1%}), "
+            f"at 0.3 m {final.success_rate:.1%}, {state['wall'] / 60:.1f} min")
         best = state.setdefault("best", {}).get(current.name)
         if best is None or final.success_rate > best["success_paper_tolerance"]:
             # a tighter tolerance can set a policy back for a while: keep the best one seen
             model.save(run / f"best-{current.name}.zip")
-            state["best"][current.name] = {"timesteps": state["timesteps"], "success_paper_tolerance": final.success_rate,
+            state["best"][current.name] = {"timesteps": state["timesteps"],
+                                           "success_paper_tolerance": final.success_rate,
                                            "collision": final.collision_rate, "wall_min": round(state["wall"] / 60, 1)}
         if state["tolerance"] < len(tolerances) - 1 and result.success_rate >= GATE:
             state["tolerance"] += 1

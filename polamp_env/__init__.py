@@ -1,5 +1,9 @@
 """polamp_env: the POLAMP parking-lot simulator as a gymnasium / highway-env scenario.
 
+The paper: B. Angulo, A. Panov and K. Yakovlev, "Policy Optimization to Learn Adaptive
+Motion Primitives in Path Planning With Dynamic Obstacles", IEEE Robotics and Automation
+Letters, 2023.
+
 ``import polamp_env`` registers ``polamp-parking-v0``; ``gymnasium.make("polamp_env:polamp-parking-v0")``
 works without the import. ``gymnasium.make_vec("polamp-parking-v0", num_envs=N)`` gives the
 batched numba twin (``polamp_env.batched``); ``polamp_env.sb3.PolampVecEnv`` hands it to SB3.

@@ -1,5 +1,9 @@
 """Offscreen pygame drawing of the parking scene, in the paper's colours (its Fig. 2).
 
+The paper: B. Angulo, A. Panov and K. Yakovlev, "Policy Optimization to Learn Adaptive
+Motion Primitives in Path Planning With Dynamic Obstacles", IEEE Robotics and Automation
+Letters, 2023.
+
 Frames are drawn on a plain ``pygame.Surface``, which needs no display or video driver,
 so ``rgb_array`` works headless with or without ``SDL_VIDEODRIVER=dummy``. Only
 ``render_mode="human"`` opens a window.

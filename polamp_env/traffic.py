@@ -1,5 +1,9 @@
 """NPC cars: each follows its control script, so its pose is a pure function of time.
 
+The paper: B. Angulo, A. Panov and K. Yakovlev, "Policy Optimization to Learn Adaptive
+Motion Primitives in Path Planning With Dynamic Obstacles", IEEE Robotics and Automation
+Letters, 2023.
+
 Planners ask for Obs_i(t) at any t (paper, "Problem statement"); the env asks at its step
 times. Both read the same table, rolled out once and grown on demand.
 """

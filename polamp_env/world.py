@@ -14,8 +14,7 @@ import numpy as np
 import pymunk
 
 try:  # Chipmunk's own call, without pymunk's per-call Python wrapping: 2-3x faster lidar
-    from pymunk._chipmunk import ffi as _ffi
-    from pymunk._chipmunk import lib as _lib
+    from pymunk._chipmunk import ffi as _ffi, lib as _lib
 except ImportError:  # pragma: no cover - a pymunk without the cffi module
     _ffi = _lib = None
 

@@ -1,5 +1,9 @@
 """Maps, task sets and moving-car scripts of POLAMP, as data. Imports nothing of ours.
 
+The paper: B. Angulo, A. Panov and K. Yakovlev, "Policy Optimization to Learn Adaptive
+Motion Primitives in Path Planning With Dynamic Obstacles", IEEE Robotics and Automation
+Letters, 2023.
+
 ``load(name)`` gives a shipped scene, ``available()`` lists the names; ``io`` reads and
 writes scene files; ``generators`` makes new tasks, NPC scripts and parking lots.
 """

@@ -26,7 +26,7 @@ DATA = Path(__file__).parent / "data"
 SHAPE = CarShape()
 FRAGMENT = (40.0, 40.0)
 BIG = (100.0, 60.0)
-# the start-goal pairs of the authors' dynamic experiments (reference README), body centres
+# the start-goal pairs of the authors' dynamic experiments (their trajectory files are not shipped), body centres
 DYNAMIC_PAIRS = {
     "map2": [((5, 5, math.pi / 2), (95, 55, math.pi / 2)), ((5, 55, 0.0), (90, 5, 0.0))],
     "map3": [((5, 5, math.pi / 2), (95, 55, 0.0)), ((5, 55, 0.0), (95, 15, 0.0))],
@@ -38,12 +38,16 @@ ONE_NPC_STYLE = gen.NPCStyle(min_speed=0.0, max_speed=2.0, steer=0.0, candidates
 ONE_NPC_DURATION = 15.0
 
 
-def _free(state, size, box_c, others=np.zeros((0, 4, 2))) -> bool:
+NO_RECTS = np.zeros((0, 4, 2))  # no extra rectangles (read-only: it is a shared default)
+NO_RECTS.setflags(write=False)
+
+
+def _free(state, size, box_c, others=NO_RECTS) -> bool:
     car = footprint(state, SHAPE)
     return bool(inside_map(car, size) and not hits_any(car[None], box_c)[0] and not hits_any(car[None], others)[0])
 
 
-def repair(state: np.ndarray, size, box_c, others=np.zeros((0, 4, 2)), reach: float = 3.0) -> np.ndarray | None:
+def repair(state: np.ndarray, size, box_c, others=NO_RECTS, reach: float = 3.0) -> np.ndarray | None:
     """The free pose nearest to ``state`` with the same heading, moved by at most ``reach`` metres
     (rings of 0.1 m, 32 directions), or None. ``others`` are extra rectangles to keep off."""
     if _free(state, size, box_c, others):

@@ -277,7 +277,7 @@ def place_npcs(
     npcs, starts, full, replaced = [], [], 0, 0
     for _ in range(count):
         best = None
-        for attempt in range(placements):
+        for _ in range(placements):
             s = _free_npc_start(rng, size, box_c, robots, starts, style, control_period, limits, shape)
             controls, completed = npc_script(rng, s, size, box_c, duration, style, None, robots, robots,
                                              control_period=control_period, limits=limits, shape=shape)

@@ -1,5 +1,9 @@
 """The car model every scene is written in: shape, limits and the paper's eq. 1.
 
+The paper: B. Angulo, A. Panov and K. Yakovlev, "Policy Optimization to Learn Adaptive
+Motion Primitives in Path Planning With Dynamic Obstacles", IEEE Robotics and Automation
+Letters, 2023.
+
 It lives in ``scenarios`` (the lowest layer) because a scene's NPC control script only has
 a meaning together with the dynamics that execute it: the generators here roll scripts out
 to keep NPCs inside the map, and ``polamp_env`` drives the robot and the NPCs with the very

@@ -15,7 +15,7 @@ def test_make_vec_gives_the_batched_env():
     obs, _ = envs.reset(seed=0)
     assert obs.shape == (8, 49) and envs.single_observation_space.contains(obs[0])
     assert envs.observation_space.shape == (8, 49) and envs.action_space.shape == (8, 2)
-    for k in range(20):
+    for _ in range(20):
         obs, reward, terminated, truncated, infos = envs.step(np.zeros((8, 2)))
     assert truncated.all() and infos["_final_obs"].all()  # all reset within the step
     assert (envs.unwrapped.steps == 0).all()

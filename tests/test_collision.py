@@ -58,7 +58,7 @@ def test_npc_driving_into_the_stopped_robot_hits_at_the_predicted_step():
     env = make_env(map_size=[100, 100], start=[48.75, 50, 0, 0, 0], goal=[10, 10, 0, 0, 0],
                    npcs=[{"state": [npc_rear_axle_x, 50, math.pi, 2.0, 0.0], "controls": [[0.0, 0.0]]}])
     env.reset(seed=0)
-    for k in range(1, 20):
+    for k in range(1, 20):  # noqa: B007 (k, the step that ended it, is checked below)
         _, reward, terminated, _, info = env.step(np.array([-1.0, 0.0]))
         if terminated:
             break
@@ -82,7 +82,7 @@ def test_driving_into_the_border_ends_the_episode():
     # x = 100 is reached on the 8th step (96.9 + 3.2 > 100 > 96.9 + 2.8)
     env = make_env(map_size=[100, 60], start=[93.75, 30, 0, 4.0, 0], goal=[10, 30, 0, 0, 0])
     env.reset(seed=0)
-    for k in range(1, 20):
+    for k in range(1, 20):  # noqa: B007 (k, the step that ended it, is checked below)
         _, _, terminated, _, info = env.step(np.array([0.0, 0.0]))
         if terminated:
             break

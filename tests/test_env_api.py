@@ -17,7 +17,8 @@ from tests.conftest import make_env
 
 def test_gymnasium_and_sb3_checkers_pass_without_warnings():
     env = gym.make("polamp-parking-v0", render_mode="rgb_array",
-                   config={"obstacles": [[20, 20, 0.3, 4, 2]], "npcs": [{"state": [5, 35, 0, 1, 0], "controls": [[0.5, 0.1]]}]})
+                   config={"obstacles": [[20, 20, 0.3, 4, 2]],
+                           "npcs": [{"state": [5, 35, 0, 1, 0], "controls": [[0.5, 0.1]]}]})
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped)
@@ -43,10 +44,11 @@ def test_second_import_is_harmless():
 def test_default_config_merges_with_user_config_and_reset_options():
     env = make_env(lidar={"range": 15.0}, max_steps=7)
     cfg = env.unwrapped.config
-    assert cfg["lidar"] == {"beams": 39, "range": 15.0, "deltas": False, "predict": []}  # nested keys merge, they do not replace
+    # nested keys merge, they do not replace
+    assert cfg["lidar"] == {"beams": 39, "range": 15.0, "deltas": False, "predict": []}
     assert cfg["reward_weights"] == PolampParkingEnv.default_config()["reward_weights"]
     env.reset(seed=0, options={"config": {"max_steps": 3}})
-    for k in range(3):
+    for _ in range(3):
         _, _, terminated, truncated, _ = env.step(np.zeros(2))
     assert truncated and not terminated and env.unwrapped.config["max_steps"] == 3
     space = env.observation_space
@@ -58,7 +60,7 @@ def test_reaching_the_goal_terminates_with_success_and_the_goal_reward():
     # the goal is straight ahead: drive at 1 m/s; success once within 0.3 m and pi/18
     env = make_env(map_size=[60, 40], start=[10, 20, 0, 1.0, 0], goal=[13, 20, 0.05, 0, 0])
     env.reset(seed=0)
-    for k in range(1, 40):
+    for k in range(1, 40):  # noqa: B007 (k, the step that ended it, is checked below)
         _, reward, terminated, truncated, info = env.step(np.zeros(2))
         if terminated:
             break

@@ -98,4 +98,5 @@ def _corners(box):
     x, y, th, length, width = box
     c, s = math.cos(th), math.sin(th)
     return [(x + c * lx - s * ly, y + s * lx + c * ly)
-            for lx, ly in ((-length / 2, -width / 2), (length / 2, -width / 2), (length / 2, width / 2), (-length / 2, width / 2))]
+            for lx, ly in ((-length / 2, -width / 2), (length / 2, -width / 2),
+                           (length / 2, width / 2), (-length / 2, width / 2))]

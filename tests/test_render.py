@@ -38,7 +38,8 @@ def test_headless_frames_are_not_blank_with_any_driver(driver):
     env = {k: v for k, v in os.environ.items() if k != "SDL_VIDEODRIVER"}
     if driver:
         env["SDL_VIDEODRIVER"] = driver
-    code = ("import gymnasium as gym, polamp_env, numpy as np; e = gym.make('polamp-parking-v0', render_mode='rgb_array'); "
+    code = ("import gymnasium as gym, polamp_env, numpy as np; "
+            "e = gym.make('polamp-parking-v0', render_mode='rgb_array'); "
             "e.reset(seed=0); f = e.render(); print(f.shape, len(np.unique(f.reshape(-1, 3), axis=0)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr

@@ -1,4 +1,6 @@
-"""Independent validity checks for tasks (shapely, built from the raw numbers, not our code); a helper module, no tests."""
+"""Independent validity checks for tasks (shapely, built from the raw numbers, not our code).
+
+A helper module, no tests."""
 
 import math
 
@@ -20,7 +22,8 @@ def car_polygon(state) -> Polygon:
 def box_polygon(b) -> Polygon:
     c, s = math.cos(b.theta), math.sin(b.theta)
     hl, hw = b.length / 2, b.width / 2
-    return Polygon([(b.x + c * lx - s * ly, b.y + s * lx + c * ly) for lx, ly in [(-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw)]])
+    corners = [(-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw)]
+    return Polygon([(b.x + c * lx - s * ly, b.y + s * lx + c * ly) for lx, ly in corners])
 
 
 def overlaps(a: Polygon, b: Polygon) -> bool:
@@ -71,7 +74,8 @@ def task_violations(scene, task, horizon_steps: int = 0, stride: int = 5, check_
         starts.append(car)
         if horizon_steps:
             path, v_end = simulate(npc.state, npc.controls, horizon_steps, scene.control_period)
-            if not all(area.contains(car_polygon(p)) for p in path[::stride]) or not area.contains(car_polygon(path[-1])):
+            inside = all(area.contains(car_polygon(p)) for p in path[::stride])
+            if not inside or not area.contains(car_polygon(path[-1])):
                 problems.append(f"npc {j} leaves the map")
             if v_end != 0.0:
                 problems.append(f"npc {j} still moves at the horizon")

@@ -17,7 +17,8 @@ def test_every_shipped_scene_runs_by_name(name):
     u = env.unwrapped
     assert u.scene_size == scene.size and len(u.world.boxes) == len(scene.boxes)
     if scene.tasks:  # the episode runs one of the scene's own tasks, with its moving cars
-        match = [t for t in scene.tasks if np.array_equal(t.start, u.task.start) and np.array_equal(t.goal, u.task.goal)]
+        match = [t for t in scene.tasks
+                 if np.array_equal(t.start, u.task.start) and np.array_equal(t.goal, u.task.goal)]
         npc_starts = [np.array([n.state for n in t.npcs]).reshape(-1, 5) for t in match]
         assert any(np.array_equal(u.traffic.states_at_step(0), starts) for starts in npc_starts)
     for _ in range(5):
