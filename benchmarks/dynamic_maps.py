@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from planning import ROOT, fmt, machine_line, summarise, sweep, sweep_parser, write_section
+from planning import command_flags, fmt, summarise, sweep, sweep_parser
+from report import ROOT, machine_line, shown, write_section
 
 MAPS = ("map2", "map3")
 PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("rrt+wait", "POLAMP-RRT + 2 s wait"),
@@ -38,17 +39,19 @@ def main() -> None:
             for n in counts:
                 s = summarise([r for r in rows if r["map"] == m and r["npcs"] == n and r["planner"] == p])
                 curves.setdefault((m, label), []).append((n, s))
-                lines.append(f"| {m} | {n} | {label} | {s['queries']} | {fmt(s['sr'], '.1f')} % | {fmt(s['ttr'], '.1f')} | "
-                             f"{fmt(s['samples'], '.0f')} | {fmt(s['median_runtime'], '.2f')} |")
+                lines.append(f"| {m} | {n} | {label} | {s['queries']} | {fmt(s['sr'], '.1f')} % | "
+                             f"{fmt(s['ttr'], '.1f')} | {fmt(s['samples'], '.0f')} | "
+                             f"{fmt(s['median_runtime'], '.2f')} |")
     table = "\n".join(lines)
     print(table)
     _figure(curves, args.figure)
     cmd = (f"python benchmarks/dynamic_maps.py --repeats {args.repeats} --wait-repeats {args.wait_repeats} "
-           f"--counts {args.counts}")
+           f"--counts {args.counts}{command_flags(args)}")
     write_section(args.out, "dynamic_maps", (
         f"## Planning among moving cars (`{cmd}`)\n\n"
-        f"{args.tasks} tasks per point, RRT {args.repeats} seeds per task ({args.wait_repeats} with the wait), A* once; time limit {args.time_limit:g} s; "
-        f"target: SR >= 92 % up to 50 NPCs. Figure: `{args.figure.relative_to(ROOT)}`. {machine_line()}.{partial}\n\n{table}\n"))
+        f"{args.tasks} tasks per point, RRT {args.repeats} seeds per task ({args.wait_repeats} with the wait), "
+        f"A* once; time limit {args.time_limit:g} s; target: SR >= 92 % up to 50 NPCs. Figure: `{shown(args.figure)}`. "
+        f"{machine_line()}.{partial}\n\n{table}\n"))
 
 
 def _figure(curves: dict, path: Path) -> None:

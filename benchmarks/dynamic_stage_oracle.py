@@ -17,7 +17,6 @@ import argparse
 import json
 import math
 import platform
-import sys
 from datetime import date
 from pathlib import Path
 
@@ -25,14 +24,10 @@ import numpy as np
 from tqdm import tqdm
 
 import scenarios
-from planners.problem import Problem
-from planners.search import policy_net
+from planners import Problem, policy_net
 from planners.steer import RLSteer
+from report import BENCHMARKS_MD, ROOT, write_section
 
-sys.path.insert(0, str(Path(__file__).parent))
-from env_speed import write_section  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[1]
 SETS = [f"fragment{k}-dyn-val" for k in range(12)]
 TOLERANCES = {"1 m / 20 deg": (1.0, math.radians(20)), "0.3 m / 10 deg": (0.3, math.radians(10))}
 
@@ -54,7 +49,8 @@ def oracle(net, scene_names: list[str], waits: np.ndarray, episode_steps: int = 
                 if not held.reached:   # the NPC runs into the standing car
                     starts.append(None), first_steps.append(None), limits.append(None)
                     continue
-                starts.append(held.end), first_steps.append(held.last_step), limits.append(episode_steps - held.last_step)
+                starts.append(held.end), first_steps.append(held.last_step)
+                limits.append(episode_steps - held.last_step)
             for name, tol in TOLERANCES.items():
                 best = None
                 for w, s, k, n in zip(waits, starts, first_steps, limits):
@@ -73,7 +69,7 @@ def main() -> None:
     parser.add_argument("--checkpoint", nargs="+", default=["agents/checkpoints/polamp_ppo_static.zip",
                                                             "runs/polamp4/best-dynamic.zip"])
     parser.add_argument("--max-wait", type=float, default=10.0)
-    parser.add_argument("--out", default="benchmarks/results/dynamic_stage_oracle.json")
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "dynamic_stage_oracle.json")
     args = parser.parse_args()
     waits = np.arange(0.0, args.max_wait + 1e-9, 0.5)
     results = {}
@@ -83,8 +79,8 @@ def main() -> None:
             print(f"skipping {ckpt}: no such file")
             continue
         results[ckpt] = oracle(policy_net(path), SETS, waits)
-    Path(args.out).write_text(json.dumps({"waits": waits.tolist(), "results": results}, indent=1))
-    lines = [f"## Dynamic stage: a wait-then-go oracle (`python benchmarks/dynamic_stage_oracle.py`)", "",
+    args.out.write_text(json.dumps({"waits": waits.tolist(), "results": results}, indent=1))
+    lines = ["## Dynamic stage: a wait-then-go oracle (`python benchmarks/dynamic_stage_oracle.py`)", "",
              f"The {len(SETS)} fragments' dynamic validation tasks (one adversarial NPC each). \"go\": the policy "
              "drives from the start at once (what the validation measures). \"wait, then go\": the car first stands "
              f"still 0-{args.max_wait:g} s (0.5 s steps) and a task counts if some wait works, within 300 steps in "
@@ -100,7 +96,7 @@ def main() -> None:
             lines.append(f"| `{ckpt}` | {name} | {n} | {100 * go / n:.1f} % | {100 * len(any_) / n:.1f} % | {median} |")
     table = "\n".join(lines)
     print(table)
-    write_section(ROOT / "BENCHMARKS.md", "dynamic_stage_oracle", table + "\n")
+    write_section(BENCHMARKS_MD, "dynamic_stage_oracle", table + "\n")
 
 
 if __name__ == "__main__":

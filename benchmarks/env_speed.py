@@ -19,10 +19,9 @@ import numpy as np
 from tqdm import tqdm
 
 import polamp_env  # noqa: F401  (registers the id)
+from report import BENCHMARKS_MD, write_section
 from scenarios import kinematics
 from scenarios.scene import Box, NPCScript, Scene, Task
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def benchmark_scene(seed: int = 0, n_boxes: int = 40, n_npcs: int = 10) -> Scene:
@@ -65,7 +64,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=12.0, help="time per environment, over all rounds")
     parser.add_argument("--rounds", type=int, default=3)
-    parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    parser.add_argument("--out", type=Path, default=BENCHMARKS_MD)
     args = parser.parse_args()
     import highway_env  # noqa: F401  (registers parking-v0)
 
@@ -83,22 +82,12 @@ def main() -> None:
     lines.append(f"| ratio polamp / parking-v0 | {ratio:.1f}x (target >= 40x) |")
     table = "\n".join(lines)
     print(table)
-    section = (f"## Environment speed (`python benchmarks/env_speed.py --seconds {args.seconds:g} --rounds {args.rounds}`)\n\n"
-               f"Random actions, render off, one process, median of {args.rounds} alternating rounds; {platform.processor() or platform.machine()}, "
+    section = (f"## Environment speed (`python benchmarks/env_speed.py --seconds {args.seconds:g} "
+               f"--rounds {args.rounds}`)\n\n"
+               f"Random actions, render off, one process, median of {args.rounds} alternating rounds; "
+               f"{platform.processor() or platform.machine()}, "
                f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}.\n\n{table}\n")
     write_section(args.out, "env_speed", section)
-
-
-def write_section(path: Path, name: str, text: str) -> None:
-    """Replace (or append) the named section of BENCHMARKS.md, leaving the others alone."""
-    begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
-    old = path.read_text() if path.exists() else "# Benchmarks\n\nMeasured on this project's 2-core machine; compare ratios, not absolute numbers.\n"
-    block = f"{begin}\n{text}{end}"
-    if begin in old and end in old:
-        new = old[:old.index(begin)] + block + old[old.index(end) + len(end):]
-    else:
-        new = old.rstrip() + "\n\n" + block + "\n"
-    path.write_text(new)
 
 
 if __name__ == "__main__":

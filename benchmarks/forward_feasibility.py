@@ -10,18 +10,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 from tqdm.auto import tqdm
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.planning import machine_line, write_section  # noqa: E402
-from planners.lattice import forward_path_exists  # noqa: E402
-from planners.problem import Problem  # noqa: E402
+from planners import Problem
+from planners.lattice import forward_path_exists
+from report import BENCHMARKS_MD, ROOT, machine_line, write_section
 
 MAPS = ("map1", "map2", "map3")
 RESULTS = ROOT / "benchmarks" / "results" / "forward_feasibility.json"  # at the least turning radius
@@ -34,16 +30,18 @@ def main() -> None:
     parser.add_argument("--radius-margin", type=float, default=1.0,
                         help="arcs no tighter than this times the least turning radius (1.5: room for the "
                              "2 s the steering needs to reach full lock)")
-    parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    parser.add_argument("--out", type=Path, default=BENCHMARKS_MD)
     args = parser.parse_args()
-    results = RESULTS if args.radius_margin == 1.0 else RESULTS.with_name(f"forward_feasibility-r{args.radius_margin:g}.json")
+    results = RESULTS if args.radius_margin == 1.0 else \
+        RESULTS.with_name(f"forward_feasibility-r{args.radius_margin:g}.json")
     done = json.loads(results.read_text()) if results.exists() else {}
     todo = [(m, t) for m in MAPS for t in range(args.tasks) if f"{m}/{t}" not in done]
     for m, t in tqdm(todo, desc="tasks", unit="task"):
         started = time.perf_counter()
         found, expansions = forward_path_exists(Problem.from_scene(m, t), max_expansions=args.max_expansions,
                                                 radius_margin=args.radius_margin)
-        done[f"{m}/{t}"] = {"feasible": found, "expansions": expansions, "seconds": round(time.perf_counter() - started, 2)}
+        done[f"{m}/{t}"] = {"feasible": found, "expansions": expansions,
+                            "seconds": round(time.perf_counter() - started, 2)}
         results.parent.mkdir(parents=True, exist_ok=True)
         results.write_text(json.dumps(done, indent=1) + "\n")
     lines = ["| map | tasks | forward path found | not found (tasks) |", "|---|---:|---:|---|"]
@@ -57,9 +55,9 @@ def main() -> None:
     flag = "" if args.radius_margin == 1.0 else f" --radius-margin {args.radius_margin:g}"
     write_section(args.out, name, (
         f"## Which map tasks a forward-only car can do (`python benchmarks/forward_feasibility.py{flag}`)\n\n"
-        f"Hybrid A* over exact arcs ({args.radius_margin:g} x the least turning radius, 1 m steps, 0.5 m / 5 deg cells, {args.max_expansions:,} "
-        f"expansions at most), boxes and border only: a task not found is very likely impossible without "
-        f"reversing. {machine_line()}.\n\n{table}\n"))
+        f"Hybrid A* over exact arcs ({args.radius_margin:g} x the least turning radius, 1 m steps, 0.5 m / 5 deg "
+        f"cells, {args.max_expansions:,} expansions at most), boxes and border only: a task not found is very "
+        f"likely impossible without reversing. {machine_line()}.\n\n{table}\n"))
 
 
 if __name__ == "__main__":

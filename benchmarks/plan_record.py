@@ -18,9 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planners.problem import Problem
-from planners.search import env_config_for, policy_net
-from polamp.cli import plan_query
+from planners import Problem, env_config_for, plan, policy_net
 
 RECORD = Path(__file__).resolve().parent / "results" / "plan_record.json"
 
@@ -36,7 +34,7 @@ QUERIES = (
 
 def outcome(query: dict, policy) -> dict:
     problem = Problem.from_scene(query["scene"], query["task"], config=env_config_for(policy))
-    result = plan_query(problem, policy, query["planner"], seed=query["seed"], time_limit=120.0)
+    result = plan(problem, query["planner"], policy, seed=query["seed"], time_limit=120.0)
     m = result.metrics()
     digest = hashlib.sha256(np.round(result.trajectory, 9).tobytes()).hexdigest()[:16]
     return {**query, "success": m["success"], "samples": m["samples"], "rollouts": m["rollouts"],

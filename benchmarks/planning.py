@@ -1,85 +1,226 @@
 """The planning sweep both map benchmarks run: every (planner, scene, task, seed) query once,
 appended to a JSON-lines file as it finishes, so a rerun of the same command skips what is
-done and an interrupted sweep continues where it stopped."""
+done and an interrupted sweep continues where it stopped.
+
+Each row also records what made it: the checkpoint (its file's sha256), the time limit and
+the planner settings given with ``--settings``; they are part of the resume key. One results
+file holds the rows of one such setting: a rerun with another checkpoint or time limit is
+refused, rather than printing the old rows under the new command's header (it names the
+file and suggests a --results path of its own). Rows written before these fields existed
+were made with the defaults (the shipped static-stage checkpoint, 60 s, no settings) and
+are read as such.
+"""
 
 from __future__ import annotations
 
+import argparse
+import functools
+import hashlib
 import json
-import platform
 import statistics
 import sys
-import time
+from dataclasses import fields
 from pathlib import Path
 
 from tqdm.auto import tqdm
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from planners import PLANNERS, PlanningError, Problem, env_config_for, plan, policy_net, settings_for
+from report import BENCHMARKS_MD, ROOT
 
-from benchmarks.env_speed import write_section  # noqa: E402
-from planners.problem import Problem  # noqa: E402
-from planners.search import env_config_for, policy_net  # noqa: E402
-from polamp.cli import plan_query  # noqa: E402
+DEFAULT_TIME_LIMIT = 60.0
+QUERY_KEYS = ("planner", "scene", "task", "seed")
 
 
-def run_sweep(queries: list[dict], results: Path, checkpoint: str | None, time_limit: float,
-              run: bool = True, shard: tuple[int, int] = (0, 1)) -> list[dict]:
-    """Each query: planner, scene, task, seed (plus any label keys). Returns the rows done
-    (all of them unless ``run`` is False, which only reads what earlier runs wrote)."""
-    results.parent.mkdir(parents=True, exist_ok=True)
-    done = {}
-    if results.exists():
-        for line in results.read_text().splitlines():
-            if line.strip():
+class ResultsError(ValueError):
+    """A results file a sweep cannot resume: a line inside it is not a row, or its rows were
+    made with other settings than this run's."""
+
+
+def checkpoint_id(checkpoint: str | Path | None) -> str:
+    """The first 16 hex digits of the checkpoint file's sha256 (None: the shipped static-stage
+    policy). By content, not name: a retrained file under the old name is another checkpoint."""
+    from agents.policy import STATIC
+
+    path = Path(STATIC if checkpoint is None else checkpoint)
+    if not path.exists() and path.with_suffix(".zip").exists():  # SB3 adds .zip, so may the user not
+        path = path.with_suffix(".zip")
+    if not path.is_file():
+        raise ResultsError(f"no checkpoint at {path}")
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+@functools.cache
+def _shipped_id() -> str:
+    return checkpoint_id(None)
+
+
+def made_with(checkpoint: str | Path | None, time_limit: float, settings: dict | None = None) -> dict:
+    """The fields of a row that say what made it: they change the results, so they are in the key."""
+    return {"checkpoint": checkpoint_id(checkpoint), "time_limit": float(time_limit),
+            "settings": dict(sorted((settings or {}).items()))}
+
+
+def _made(row: dict) -> tuple:
+    return row["checkpoint"], row["time_limit"], json.dumps(row["settings"], sort_keys=True)
+
+
+def _key(row: dict) -> tuple:
+    return tuple(row[k] for k in QUERY_KEYS) + _made(row)
+
+
+def _describe(row: dict) -> str:
+    settings = f", planner settings {json.dumps(row['settings'])}" if row["settings"] else ""
+    return f"checkpoint sha256 {row['checkpoint']}, time limit {row['time_limit']:g} s{settings}"
+
+
+def read_rows(path: Path) -> list[dict]:
+    """The rows of a results file, those of before the made-with fields with the defaults."""
+    return _load(path)[0]
+
+
+def _load(path: Path) -> tuple[list[dict], int | None]:
+    """The rows, and the byte offset of a torn last line (None if there is none). A sweep
+    stopped mid-write leaves a torn last line: it is dropped with a warning (its query is
+    planned again). A torn line elsewhere means the file was edited or mixed up: an error."""
+    if not path.exists():
+        return [], None
+    lines = path.read_bytes().splitlines(keepends=True)
+    last = max((i for i, line in enumerate(lines) if line.strip()), default=-1)
+    rows, offset = [], 0
+    for i, line in enumerate(lines):
+        if line.strip():
+            try:
                 row = json.loads(line)
-                done[_key(row)] = row
+            except ValueError:
+                if i < last:
+                    raise ResultsError(f"{path}, line {i + 1}: not a JSON row, and not the last line (only a torn "
+                                       "last line, from a sweep stopped mid-write, is dropped): mend or delete "
+                                       "this line") from None
+                print(f"warning: {path}, line {i + 1}: dropped a torn last line (a sweep stopped mid-write); "
+                      "its query is planned again", file=sys.stderr)
+                return rows, offset
+            if not (isinstance(row, dict) and all(k in row for k in QUERY_KEYS)):
+                raise ResultsError(f"{path}, line {i + 1}: not a sweep row (a JSON object with "
+                                   f"{', '.join(QUERY_KEYS)})")
+            row.setdefault("checkpoint", _shipped_id())
+            row.setdefault("time_limit", DEFAULT_TIME_LIMIT)
+            row.setdefault("settings", {})
+            rows.append(row)
+        offset += len(line)
+    return rows, None
+
+
+def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None, time_limit: float,
+              run: bool = True, shard: tuple[int, int] = (0, 1), settings: dict | None = None) -> list[dict]:
+    """Each query: planner, scene, task, seed (plus any label keys). Returns the rows done
+    (all of them unless ``run`` is False, which only reads what earlier runs wrote); refuses
+    (ResultsError) a results file that holds rows made with another checkpoint, time limit or
+    planner ``settings``."""
+    settings = dict(settings or {})
+    if {"seed", "time_limit"} & set(settings):
+        raise PlanningError("the sweep sets seed and time_limit itself; leave them out of the planner settings")
+    given = _settings_per_planner(sorted({q["planner"] for q in queries}), settings, time_limit)
+    made = made_with(checkpoint, time_limit, settings)
+    rows, torn = _load(results)
+    others = [r for r in rows if _made(r) != _made(made)]
+    if others:
+        own = results.with_name(f"{results.stem}-{made['checkpoint'][:8]}-t{time_limit:g}{results.suffix}")
+        raise ResultsError(
+            f"{results} holds {len(others)} row{'s' if len(others) > 1 else ''} made with other settings "
+            f"({_describe(others[0])}) than this run's ({_describe(made)}). One results file holds one setting's "
+            f"rows, so that no table mixes them: give this run its own file (e.g. --results {own}), or delete "
+            f"{results} to redo it.")
+    done = {_key(r): r for r in rows}
+    keys = [_key({**q, **made}) for q in queries]
     # shard (k, n): this process plans every n-th query from the k-th, so n processes can share
     # one results file (each appends whole lines)
-    todo = [q for i, q in enumerate(queries) if _key(q) not in done and i % shard[1] == shard[0]] if run else []
-    policy = policy_net(checkpoint) if todo else None
-    problems: dict[tuple[str, int], Problem] = {}
-    with results.open("a") as out:
-        for q in tqdm(todo, desc=f"plans ({len(done)} done before)", unit="plan"):
-            key = (q["scene"], q["task"])
-            if key not in problems:
-                problems.clear()  # one scene's tables at a time
-                problems[key] = Problem.from_scene(q["scene"], q["task"], config=env_config_for(policy))
-            result = plan_query(problems[key], policy, q["planner"], seed=q["seed"], time_limit=time_limit)
-            metrics = result.metrics()
-            row = {**q, "planner_name": metrics.pop("planner"), **metrics, "time_limit": time_limit}
-            out.write(json.dumps(row) + "\n")
-            out.flush()
-            done[_key(row)] = row
-    return [done[_key(q)] for q in queries if _key(q) in done]
+    todo = [q for i, (q, k) in enumerate(zip(queries, keys)) if run and k not in done and i % shard[1] == shard[0]]
+    if todo:
+        _mend(results, torn)
+        policy = policy_net(checkpoint)
+        problems: dict[tuple[str, int], Problem] = {}
+        with results.open("a") as out:
+            for q in tqdm(todo, desc=f"plans ({len(done)} done before)", unit="plan"):
+                where = (q["scene"], q["task"])
+                if where not in problems:
+                    problems.clear()  # one scene's tables at a time
+                    problems[where] = Problem.from_scene(q["scene"], q["task"], config=env_config_for(policy))
+                result = plan(problems[where], q["planner"], policy, seed=q["seed"], time_limit=time_limit,
+                              **given[q["planner"]])
+                metrics = result.metrics()
+                row = {**q, "planner_name": metrics.pop("planner"), **metrics, **made}
+                out.write(json.dumps(row) + "\n")
+                out.flush()
+                done[_key(row)] = row
+    return [done[k] for k in keys if k in done]
 
 
-def sweep_parser(doc: str, results: str, repeats: int, tasks: int):
+def _settings_per_planner(planners: list[str], settings: dict, time_limit: float) -> dict[str, dict]:
+    """Each planner gets the settings it has (a sweep of RRT and A* may set n_neighbors, which
+    only RRT takes), checked now rather than mid-sweep; a setting no planner has is an error."""
+    names = {p: {f.name for f in fields(PLANNERS[p][0].settings_type)} if p in PLANNERS else set() for p in planners}
+    unknown = sorted(set(settings) - set().union(*names.values()))
+    if unknown:
+        raise PlanningError(f"no planner of this sweep ({', '.join(planners)}) has the setting"
+                            f"{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}")
+    given = {p: {k: v for k, v in settings.items() if k in names[p]} for p in planners}
+    for p in planners:
+        settings_for(p, time_limit=time_limit, **given[p])  # also refuses an unknown planner
+    return given
+
+
+def _mend(results: Path, torn: int | None) -> None:
+    """Before appending: cut a torn last line and end the last row with a newline, so that
+    the next row starts on a line of its own."""
+    results.parent.mkdir(parents=True, exist_ok=True)
+    if not results.exists():
+        return
+    if torn is not None:
+        with results.open("r+b") as f:
+            f.truncate(torn)
+    data = results.read_bytes()
+    if data and not data.endswith(b"\n"):
+        with results.open("ab") as f:
+            f.write(b"\n")
+
+
+def sweep_parser(doc: str, results: str, repeats: int, tasks: int) -> argparse.ArgumentParser:
     """The options every planning sweep takes (its own ones are added by the caller)."""
-    import argparse
-
     parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=repeats, help="RRT seeds per task (A* runs once)")
     parser.add_argument("--tasks", type=int, default=tasks)
     parser.add_argument("--checkpoint", default=None, help="SB3 .zip (default: the shipped static-stage policy)")
-    parser.add_argument("--time-limit", type=float, default=60.0)
+    parser.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT)
+    parser.add_argument("--settings", type=json.loads, default={},
+                        help='planner settings as JSON, e.g. {"n_neighbors": 3} (see planners.plan)')
     parser.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / results)
-    parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    parser.add_argument("--out", type=Path, default=BENCHMARKS_MD)
     parser.add_argument("--shard", default="0/1", help="K/N: plan only every N-th query from the K-th (run N at once)")
     parser.add_argument("--report-only", action="store_true",
                         help="tabulate the results written so far without planning more (a partial sweep)")
     return parser
 
 
-def sweep(queries: list[dict], args) -> tuple[list[dict], str]:
-    """Run (or only read) the sweep the parsed ``args`` describe; the rows and a 'partial' remark."""
+def sweep(queries: list[dict], args: argparse.Namespace) -> tuple[list[dict], str]:
+    """Run (or only read) the sweep the parsed ``args`` describe; the rows and a 'partial' remark.
+    A results file or setting it cannot use ends the program with the reason."""
     shard = tuple(int(x) for x in args.shard.split("/"))
-    rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only, shard=shard)
+    if not isinstance(args.settings, dict):
+        raise SystemExit(f'--settings must be a JSON object, e.g. {{"n_neighbors": 3}}, got {args.settings!r}')
+    try:
+        rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only,
+                         shard=shard, settings=args.settings)
+    except (ResultsError, PlanningError) as exc:
+        raise SystemExit(f"{Path(sys.argv[0]).name}: {exc}") from None
     partial = f" **Partial: {len(rows)} of {len(queries)} queries done.**" if len(rows) < len(queries) else ""
     return rows, partial
 
 
-def _key(row: dict) -> tuple:
-    return row["planner"], row["scene"], row["task"], row["seed"]
+def command_flags(args: argparse.Namespace) -> str:
+    """The sweep options that change results, as a command line shows them (defaults left out)."""
+    flags = f" --checkpoint {args.checkpoint}" if args.checkpoint else ""
+    flags += f" --time-limit {args.time_limit:g}" if args.time_limit != DEFAULT_TIME_LIMIT else ""
+    return flags + (f" --settings '{json.dumps(args.settings)}'" if args.settings else "")
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -99,8 +240,5 @@ def fmt(value, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
-def machine_line() -> str:
-    return f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}"
-
-
-__all__ = ["run_sweep", "sweep", "sweep_parser", "summarise", "fmt", "machine_line", "write_section", "ROOT"]
+__all__ = ["run_sweep", "read_rows", "sweep", "sweep_parser", "command_flags", "summarise", "fmt", "checkpoint_id",
+           "made_with", "ResultsError"]

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import json
 
-from planning import ROOT, fmt, machine_line, summarise, sweep, sweep_parser, write_section
+from planning import command_flags, fmt, summarise, sweep, sweep_parser
+from report import ROOT, machine_line, write_section
 
 MAPS = ("map1", "map2", "map3")
 PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"))
@@ -26,7 +27,8 @@ def main() -> None:
     rows, partial = sweep(queries, args)
     feasibility = ROOT / "benchmarks" / "results" / "forward_feasibility.json"
     feasible = json.loads(feasibility.read_text()) if feasibility.exists() else {}
-    lines = ["| map | planner | queries | SR | SR on forward-feasible tasks | TTR, s | samples | runtime, s | median runtime, s |",
+    lines = ["| map | planner | queries | SR | SR on forward-feasible tasks | TTR, s | samples | runtime, s | "
+             "median runtime, s |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for m in MAPS:
         for p, label in PLANNERS:
@@ -35,15 +37,17 @@ def main() -> None:
             ok = summarise([r for r in mine if feasible.get(f"{m}/{r['task']}", {}).get("feasible")])
             lines.append(f"| {m} | {label} | {s['queries']} | {fmt(s['sr'], '.1f')} % | "
                          f"{fmt(ok['sr'], '.1f')} % of {ok['queries']} | {fmt(s['ttr'], '.1f')} | "
-                         f"{fmt(s['samples'], '.0f')} | {fmt(s['runtime'], '.2f')} | {fmt(s['median_runtime'], '.2f')} |")
+                         f"{fmt(s['samples'], '.0f')} | {fmt(s['runtime'], '.2f')} | "
+                         f"{fmt(s['median_runtime'], '.2f')} |")
     table = "\n".join(lines)
     print(table)
-    cmd = f"python benchmarks/static_maps.py --repeats {args.repeats}" + (f" --checkpoint {args.checkpoint}" if args.checkpoint else "")
+    cmd = f"python benchmarks/static_maps.py --repeats {args.repeats}{command_flags(args)}"
     write_section(args.out, "static_maps", (
         f"## Planning on the static maps (`{cmd}`)\n\n"
         f"{args.tasks} tasks per map, RRT {args.repeats} seeds per task, A* once; time limit {args.time_limit:g} s; "
         f"TTR and samples average the successes, runtimes all queries; targets: SR >= 95 % on every map, median "
-        f"runtime <= 2 s. Forward-feasible: a forward path exists (`benchmarks/forward_feasibility.py`). {machine_line()}.{partial}\n\n{table}\n"))
+        f"runtime <= 2 s. Forward-feasible: a forward path exists (`benchmarks/forward_feasibility.py`). "
+        f"{machine_line()}.{partial}\n\n{table}\n"))
 
 
 if __name__ == "__main__":

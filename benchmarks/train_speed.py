@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import platform
-import sys
 import time
 from pathlib import Path
 
@@ -26,13 +25,9 @@ from tqdm import tqdm
 from agents.train import TrainSettings
 from polamp_env.batched import BatchedParkingEnv
 from polamp_env.sb3 import PolampVecEnv
+from report import BENCHMARKS_MD, write_section
 from scenarios.generators import sample_static_task
 from scenarios.scene import Box, Scene
-
-sys.path.insert(0, str(Path(__file__).parent))
-from env_speed import write_section  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def box_scene(n_boxes: int, seed: int = 0, n_tasks: int = 200) -> Scene:
@@ -99,7 +94,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=4.0, help="per batched-env measurement")
     parser.add_argument("--ppo-steps", type=int, default=200_000, help="per PPO measurement")
-    parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    parser.add_argument("--out", type=Path, default=BENCHMARKS_MD)
     args = parser.parse_args()
     torch.set_num_threads(1)
     lines = ["| boxes | N | batched env steps/s |", "|---:|---:|---:|"]
@@ -114,12 +109,15 @@ def main() -> None:
     arch = "x".join(map(str, s.net_arch))
     lines += ["", f"| PPO ({s.n_envs} envs x {s.n_steps} steps, minibatch {s.batch_size}, {s.n_epochs} epochs, "
                   f"MLP {arch}, 1 torch thread) | steps/s |",
-              "|---|---:|", f"| on the batched env (12 boxes) | {ours:,.0f} |", f"| on a zero-cost VecEnv | {free:,.0f} |",
+              "|---|---:|", f"| on the batched env (12 boxes) | {ours:,.0f} |",
+              f"| on a zero-cost VecEnv | {free:,.0f} |",
               f"| ratio | {ours / free:.2f} (target >= 0.8) |"]
     table = "\n".join(lines)
     print(table)
-    section = (f"## Training speed (`python benchmarks/train_speed.py --seconds {args.seconds:g} --ppo-steps {args.ppo_steps}`)\n\n"
-               f"Forward-biased random actions with auto-reset; {platform.machine()}, Python {platform.python_version()}, "
+    section = (f"## Training speed (`python benchmarks/train_speed.py --seconds {args.seconds:g} "
+               f"--ppo-steps {args.ppo_steps}`)\n\n"
+               f"Forward-biased random actions with auto-reset; {platform.machine()}, "
+               f"Python {platform.python_version()}, "
                f"{time.strftime('%Y-%m-%d')}.\n\n{table}\n")
     write_section(args.out, "train_speed", section)
 

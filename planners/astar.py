@@ -18,7 +18,7 @@ import numpy as np
 
 from planners.problem import Problem
 from planners.result import PlanResult
-from planners.search import Search, SearchSettings, policy_net
+from planners.search import PolicyLike, Search, SearchSettings, Steer, is_non_negative, is_positive, is_whole, require
 from scenarios.kinematics import arc
 
 
@@ -32,16 +32,27 @@ class AStarSettings(SearchSettings):
     cell: float = 1.0            # m
     heading_cell: float = math.pi / 12
 
+    def check(self) -> None:
+        super().check()
+        require(is_whole(self.max_samples, 0), "max_samples", "a whole number >= 0", self.max_samples)
+        require(is_whole(self.n_steering, 1), "n_steering", "a whole number >= 1", self.n_steering)
+        require(is_positive(self.speed), "speed", "a positive number of m/s", self.speed)
+        require(is_positive(self.horizon), "horizon", "a positive number of seconds", self.horizon)
+        require(is_non_negative(self.epsilon), "epsilon", "a weight >= 0", self.epsilon)
+        require(is_positive(self.cell), "cell", "a positive number of metres", self.cell)
+        require(is_positive(self.heading_cell), "heading_cell", "a positive number of radians", self.heading_cell)
+
 
 class POLAMPAStar(Search):
     name = "POLAMP-A*"
-
+    settings_type = AStarSettings
     settings: AStarSettings
 
-    def __init__(self, problem: Problem, policy, settings: AStarSettings) -> None:
-        super().__init__(problem, policy, settings)
+    def __init__(self, problem: Problem, policy: PolicyLike = None, settings: AStarSettings | None = None, *,
+                 steer: Steer | None = None) -> None:
+        super().__init__(problem, policy, settings, steer=steer)
         g_max = problem.limits.gamma_max
-        self.steering = np.linspace(-g_max, g_max, settings.n_steering)
+        self.steering = np.linspace(-g_max, g_max, self.settings.n_steering)
 
     def primitives(self, node: int) -> np.ndarray:
         """End poses (k, 5) of the primitives from ``node`` that leave the car free."""
@@ -71,7 +82,8 @@ class POLAMPAStar(Search):
             if self.out_of_time():
                 return
             f, _, node = heapq.heappop(open_list)
-            if not tree.alive[node] or tree.cost[node] > best.get(self._key(tree.states[node], tree.steps[node]), math.inf):
+            if not tree.alive[node] or tree.cost[node] > best.get(self._key(tree.states[node], tree.steps[node]),
+                                                                  math.inf):
                 continue  # pruned, or a better path to its cell was found since it was queued
             expansions += 1
             ends = self.primitives(node)
@@ -97,6 +109,8 @@ class POLAMPAStar(Search):
         self.exhausted = not open_list
 
 
-def plan_astar(problem: Problem, policy=None, **settings) -> PlanResult:
-    """POLAMP-A* on ``problem``; ``settings`` are AStarSettings fields."""
-    return POLAMPAStar(problem, policy_net(policy), AStarSettings(**settings)).plan()
+def plan_astar(problem: Problem, policy: PolicyLike = None, **settings) -> PlanResult:
+    """POLAMP-A* on ``problem``: ``planners.plan(problem, "astar", policy, **settings)``."""
+    from planners.api import plan  # the api imports this module
+
+    return plan(problem, "astar", policy, **settings)

@@ -25,7 +25,7 @@ import numpy as np
 
 from planners.problem import Problem
 from planners.result import PlanResult
-from planners.search import Search, SearchSettings, policy_net
+from planners.search import PolicyLike, Search, SearchSettings, is_non_negative, is_positive, is_whole, require
 
 
 def _wrap(a):
@@ -46,9 +46,23 @@ class RRTSettings(SearchSettings):
     # keep every neighbour's arrival (they were steered in one batch anyway), not only the nearest
     keep_all: bool = True
 
+    def check(self) -> None:
+        super().check()
+        require(is_whole(self.max_samples, 0), "max_samples", "a whole number >= 0", self.max_samples)
+        require(is_whole(self.n_neighbors, 1), "n_neighbors", "a whole number >= 1", self.n_neighbors)
+        require(is_positive(self.extend_radius), "extend_radius", "a positive number of metres", self.extend_radius)
+        require(is_non_negative(self.goal_bias) and self.goal_bias <= 1, "goal_bias", "a share in [0, 1]",
+                self.goal_bias)
+        require(is_positive(self.max_bearing) and self.max_bearing <= math.pi, "max_bearing",
+                "an angle in (0, pi] radians", self.max_bearing)
+        require(is_non_negative(self.heading_weight), "heading_weight", "a number of metres per radian >= 0",
+                self.heading_weight)
+        require(is_positive(self.turn_margin), "turn_margin", "a positive factor", self.turn_margin)
+
 
 class POLAMPRRT(Search):
     name = "POLAMP-RRT"
+    settings_type = RRTSettings
     settings: RRTSettings
 
     def random_pose(self) -> np.ndarray:
@@ -60,9 +74,11 @@ class POLAMPRRT(Search):
             if self.rng.uniform() < self.settings.goal_bias:
                 back, side = self.rng.uniform(5, 25), self.rng.uniform(-math.pi / 6, math.pi / 6)
                 direction = goal[2] + math.pi + side
-                pose = np.array([goal[0] + back * math.cos(direction), goal[1] + back * math.sin(direction), goal[2], 0, 0])
+                pose = np.array([goal[0] + back * math.cos(direction), goal[1] + back * math.sin(direction),
+                                 goal[2], 0, 0])
             else:
-                pose = np.array([self.rng.uniform(0, w), self.rng.uniform(0, h), self.rng.uniform(-math.pi, math.pi), 0, 0])
+                pose = np.array([self.rng.uniform(0, w), self.rng.uniform(0, h), self.rng.uniform(-math.pi, math.pi),
+                                 0, 0])
             if self.problem.pose_is_free(pose):
                 return pose
         raise RuntimeError("1000 random poses in a row put the car in an obstacle; is the map full?")
@@ -112,7 +128,6 @@ class POLAMPRRT(Search):
         return True
 
     def _run(self) -> None:
-        tree = self.tree
         for _ in range(self.settings.max_samples):
             if self.out_of_time():
                 return
@@ -136,7 +151,8 @@ class POLAMPRRT(Search):
                 return
 
 
-def plan_rrt(problem: Problem, policy=None, **settings) -> PlanResult:
-    """POLAMP-RRT on ``problem`` with ``policy`` (PolicyNet, SB3 model, checkpoint path, or None
-    for the shipped one); ``settings`` are RRTSettings fields."""
-    return POLAMPRRT(problem, policy_net(policy), RRTSettings(**settings)).plan()
+def plan_rrt(problem: Problem, policy: PolicyLike = None, **settings) -> PlanResult:
+    """POLAMP-RRT on ``problem``: ``planners.plan(problem, "rrt", policy, **settings)``."""
+    from planners.api import plan  # the api imports this module
+
+    return plan(problem, "rrt", policy, **settings)

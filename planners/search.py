@@ -10,11 +10,14 @@ everything below it leave the tree, and the search goes on.
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, ClassVar, Protocol, Union
 
+import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
@@ -23,29 +26,66 @@ from planners.result import PlanResult, stitch
 from planners.steer import PolicyNet, RLSteer, Segment
 from planners.verify import Car, Limits, verify
 
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
 
-def policy_net(policy=None) -> PolicyNet:
+# what a planner takes as its policy: a PolicyNet, an SB3 PPO model, a checkpoint path, or None
+# for the shipped static-stage policy
+PolicyLike = Union[PolicyNet, "BaseAlgorithm", str, Path, None]
+
+
+class Steer(Protocol):
+    """What a search needs of its steer (RLSteer has it): a batch of rollouts towards
+    targets, a batch of stop-and-stand holds, and a count of the candidates steered."""
+
+    rollouts: int
+
+    def steer(self, starts: np.ndarray, first_steps: np.ndarray, targets: np.ndarray,
+              tolerance: tuple[float, float] | None = None, max_steps: int | None = None) -> list[Segment]: ...
+
+    def hold(self, starts: np.ndarray, first_steps: np.ndarray, seconds: float) -> list[Segment]: ...
+
+
+def policy_net(policy: PolicyLike = None) -> PolicyNet:
     """A PolicyNet from a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the shipped
-    static-stage policy: the empty-stage one drives through boxes, 0/12 map tasks solved)."""
+    static-stage policy: the empty-stage one drives through boxes, 0/12 map tasks solved).
+    Anything else is refused here, by kind, rather than failing deep inside PolicyNet."""
     if isinstance(policy, PolicyNet):
         return policy
     if policy is None or isinstance(policy, (str, Path)):
-        from agents.policy import STATIC, load_policy
+        from agents.policy import STATIC, CheckpointError, load_policy
 
-        return PolicyNet(load_policy(STATIC if policy is None else policy))
-    return PolicyNet(policy)
+        try:
+            return PolicyNet(load_policy(STATIC if policy is None else policy))
+        except CheckpointError as exc:
+            raise PlanningError(str(exc)) from exc
+    from stable_baselines3.common.base_class import BaseAlgorithm
+
+    if isinstance(policy, BaseAlgorithm):
+        return PolicyNet(policy)
+    raise PlanningError("policy must be a PolicyNet, an SB3 PPO model, a checkpoint path or None (the shipped "
+                        f"static-stage policy), got {type(policy).__name__} {_short(policy)}")
 
 
 def env_config_for(policy: PolicyNet) -> dict:
     """The env options a policy was trained with that its spaces reveal: the lidar's deltas (the
     observation is 2 x beams + 10 long) and reverse driving (its speed feature's lower bound is
-    v_min / v_max < 0). Plan with ``Problem(config=env_config_for(policy))``."""
+    v_min / v_max < 0). Plan with ``Problem(config=env_config_for(policy))``. A policy of some
+    other env (a PPO zip of CartPole, say) is refused, naming its spaces and the env's."""
     from polamp_env.config import FEATURES, default_config
 
     defaults = default_config()
     beams = int(defaults["lidar"]["beams"])
+    plain, deltas = beams + len(FEATURES), 2 * beams + len(FEATURES)
+    obs, act = policy.observation_space, policy.action_space
+    if not (isinstance(obs, gym.spaces.Box) and obs.shape in ((plain,), (deltas,))
+            and isinstance(act, gym.spaces.Box) and act.shape == (2,)):
+        raise PlanningError(
+            f"not a polamp-parking-v0 policy: it observes {_space(obs)} and acts in {_space(act)}, where the env's "
+            f"observation is a Box of {plain} ({beams} lidar ranges and {len(FEATURES)} features; {deltas} with the "
+            "lidar's deltas) and its action a Box(2) (acceleration, steering rate)")
     config: dict = {}
-    if policy.n_inputs == 2 * beams + len(FEATURES):
+    if policy.n_inputs == deltas:
         config["lidar"] = {"deltas": True}
     low = float(policy.observation_space.low[beams + FEATURES.index("v")])
     if low < 0:
@@ -104,9 +144,50 @@ class Tree:
         return [s.states[:, :2].astype(np.float32) for s in self.segments[1:] if s is not None]
 
 
+# ------------------------------------------------------------ settings checks
+def is_number(value) -> bool:
+    """A real number that is not a bool (True would pass for 1 and hide a slip)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def is_positive(value) -> bool:
+    return is_number(value) and math.isfinite(value) and value > 0
+
+
+def is_non_negative(value) -> bool:
+    return is_number(value) and math.isfinite(value) and value >= 0
+
+
+def is_whole(value, least: int) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool) and value >= least
+
+
+def is_positive_pair(value) -> bool:
+    return isinstance(value, (tuple, list)) and len(value) == 2 and all(is_positive(v) for v in value)
+
+
+def require(ok: bool, name: str, rule: str, value) -> None:
+    """The PlanningError of every settings check: ``name must be <rule>, got <value>``. A bad
+    value (0 neighbours, a negative radius or wait) would otherwise plan, find nothing and
+    say only "no plan"."""
+    if not ok:
+        raise PlanningError(f"{name} must be {rule}, got {_short(value)}")
+
+
+def _space(space) -> str:
+    """A space in a few characters: a Box by its shape (its bounds would print two arrays)."""
+    return f"Box{space.shape}" if isinstance(space, gym.spaces.Box) else str(space)
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 @dataclass
 class SearchSettings:
-    """Shared by both planners (paper, sec. V): D = 30 m, success within 0.5 m and pi/18."""
+    """Shared by both planners (paper, sec. V): D = 30 m, success within 0.5 m and pi/18.
+    Checked when made and again when a search starts (in case a field was changed since)."""
 
     goal_distance: float = 30.0             # D: attempt the goal from states this close
     tolerance: tuple[float, float] = (0.5, math.pi / 18)
@@ -131,19 +212,61 @@ class SearchSettings:
     seed: int = 0
     progress: bool = False
 
+    def __post_init__(self) -> None:
+        self.check()
+
+    def check(self) -> None:
+        """Raise a PlanningError naming the first setting out of its range."""
+        metres_radians = "(metres, radians), both positive"
+        require(is_positive(self.goal_distance), "goal_distance", "a positive number of metres", self.goal_distance)
+        require(is_positive_pair(self.tolerance), "tolerance", metres_radians, self.tolerance)
+        require(is_positive_pair(self.node_tolerance), "node_tolerance", metres_radians, self.node_tolerance)
+        require(self.steer_steps is None or is_whole(self.steer_steps, 1), "steer_steps",
+                "a whole number >= 1 or None (the env's max_steps)", self.steer_steps)
+        require(is_whole(self.node_steps, 1), "node_steps", "a whole number >= 1", self.node_steps)
+        require(self.goal_cone is None or is_positive_pair(self.goal_cone), "goal_cone",
+                "(bearing, heading difference) in radians, both positive, or None (no cone)", self.goal_cone)
+        require(is_non_negative(self.wait), "wait", "a number of seconds >= 0 (0: never stand still)", self.wait)
+        require(self.time_limit is None or is_non_negative(self.time_limit), "time_limit",
+                "a number of seconds >= 0 or None (no limit)", self.time_limit)
+        require(is_whole(self.seed, 0), "seed", "a whole number >= 0", self.seed)
+
+
+def check_steer(steer: Steer) -> None:
+    """Refuse a steer without RLSteer's interface (``Steer``) before the search calls into it."""
+    missing = [name for name in ("steer", "hold") if not callable(getattr(steer, name, None))]
+    missing += [] if is_number(getattr(steer, "rollouts", None)) else ["rollouts"]
+    if missing:
+        raise PlanningError("steer must have RLSteer's interface: steer(starts, first_steps, targets, tolerance=None, "
+                            "max_steps=None), hold(starts, first_steps, seconds) and a rollouts counter; "
+                            f"{type(steer).__name__} lacks {', '.join(missing)}")
+
 
 class Search(ABC):
-    """One query's search state; subclasses grow the tree (``_run``)."""
+    """One query's search state; subclasses grow the tree (``_run``).
+
+    The search steers with ``steer`` when given (anything with RLSteer's interface: a steer
+    shared between queries, a recording or stub one in tests), else with an RLSteer it builds
+    from ``policy`` (a PolicyNet, an SB3 PPO model, a checkpoint path, or None for the shipped
+    static-stage policy). Goal attempts always use the settings' tolerance and steer_steps.
+    """
 
     name = "search"
+    settings_type: ClassVar[type[SearchSettings]] = SearchSettings
 
-    def __init__(self, problem: Problem, policy: PolicyNet, settings: SearchSettings) -> None:
-        if settings.time_limit is not None and not (settings.time_limit >= 0 and math.isfinite(settings.time_limit)):
-            raise PlanningError(f"time_limit must be >= 0 seconds or None, got {settings.time_limit!r}")
-        if not settings.goal_distance > 0:
-            raise PlanningError(f"goal_distance must be positive, got {settings.goal_distance!r}")
-        self.problem, self.settings = problem, settings
-        self.steer = RLSteer(policy, problem, settings.tolerance, settings.steer_steps)
+    def __init__(self, problem: Problem, policy: PolicyLike = None, settings: SearchSettings | None = None, *,
+                 steer: Steer | None = None) -> None:
+        settings = self.settings_type() if settings is None else settings
+        if not isinstance(settings, self.settings_type):
+            raise PlanningError(f"{self.name} takes {self.settings_type.__name__}, got {type(settings).__name__}")
+        settings.check()
+        if steer is None:
+            steer = RLSteer(policy_net(policy), problem, settings.tolerance, settings.steer_steps)
+        elif policy is not None:
+            raise PlanningError("give a policy or a steer, not both")
+        check_steer(steer)
+        self.problem, self.settings, self.steer = problem, settings, steer
+        self._rollouts_before = steer.rollouts  # a shared steer has counted other searches' rollouts
         self.rng = np.random.default_rng(settings.seed)
         self.tree = Tree(problem.start)
         # waiting only pays among moving cars; in a static scene it would just revisit states later
@@ -166,8 +289,8 @@ class Search(ABC):
 
     def steer_to_states(self, nodes: list[int], targets: np.ndarray) -> list[Segment]:
         """RL-Steer from tree ``nodes`` to intermediate ``targets``, as one batch."""
-        s = self.settings
-        return self.steer.steer(self.tree.states[nodes], self.tree.steps[nodes], targets, s.node_tolerance, s.node_steps)
+        s, tree = self.settings, self.tree
+        return self.steer.steer(tree.states[nodes], tree.steps[nodes], targets, s.node_tolerance, s.node_steps)
 
     def steer_or_wait(self, nodes: list[int], targets: np.ndarray, tolerance=None,
                       max_steps: int | None = None) -> list[tuple[Segment | None, Segment]]:
@@ -200,7 +323,8 @@ class Search(ABC):
         near = [i for i in nodes if tree.alive[i] and self._goal_in_reach(tree.states[i])]
         if not near:
             return False
-        attempts = self.steer_or_wait(near, np.repeat(goal[None], len(near), 0))
+        s = self.settings
+        attempts = self.steer_or_wait(near, np.repeat(goal[None], len(near), 0), s.tolerance, s.steer_steps)
         for node, (hold, segment) in zip(near, attempts):
             if not (segment.reached and tree.alive[node]):
                 continue
@@ -243,8 +367,8 @@ class Search(ABC):
         finally:
             self._bar.close()
         runtime = time.perf_counter() - self._started
-        common = dict(planner=self.name, samples=self.samples, rollouts=self.steer.rollouts, runtime=runtime,
-                      tree=self.tree.edges())
+        common = dict(planner=self.name, samples=self.samples, rollouts=self.steer.rollouts - self._rollouts_before,
+                      runtime=runtime, tree=self.tree.edges())
         if self.found is not None:
             path, traj, _ = self.found
             return PlanResult(success=True, trajectory=traj, time_to_reach=float(traj[-1, 0]),

@@ -3,7 +3,7 @@
     polamp video [--out episode.mp4] [--seed 0] [--scene NAME] [--steps 300]
     polamp train [--run runs/polamp] [--stages empty,static,dynamic] ...
     polamp evaluate [--checkpoint X.zip] [--tasks fragment0-val,...] [--json out.json]
-    polamp plan [--map map2] [--npcs 20] [--task 0] [--planner rrt|astar] [--out plan]
+    polamp plan [--map map2] [--npcs 20] [--task 0] [--planner rrt|astar|rrt+wait|astar+wait] [--out plan]
 """
 
 from __future__ import annotations
@@ -76,9 +76,8 @@ def _curves(args: argparse.Namespace) -> int:
 
 
 def _ship(args: argparse.Namespace) -> int:
-    from agents.ship import ship
-
     from agents.policy import CHECKPOINTS, SHIPPED
+    from agents.ship import ship
 
     out = SHIPPED if args.out is None else CHECKPOINTS / args.out
     record = ship(args.run, args.stage, command=args.command, out=out)
@@ -87,20 +86,21 @@ def _ship(args: argparse.Namespace) -> int:
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from planners.problem import PlanningError, Problem
-    from planners.search import env_config_for, policy_net
+    from planners import PlanningError, Problem, env_config_for, plan, policy_net, settings_for
 
     scene = args.map if args.npcs is None else f"{args.map}-dyn-{args.npcs}"
-    try:
+    settings = dict(seed=args.seed, time_limit=args.time_limit, max_samples=args.max_samples, progress=True)
+    if args.wait is not None:
+        settings["wait"] = args.wait
+    try:  # everything that can be refused is, before the (long) search
+        settings_for(args.planner, **settings)
         policy = policy_net(args.checkpoint)
         problem = Problem.from_scene(scene, args.task, config=env_config_for(policy))
-    except (PlanningError, KeyError, ValueError) as exc:
-        print(f"polamp plan: {exc}", file=sys.stderr)
+        _output_folder(args.out)
+    except (PlanningError, KeyError) as exc:
+        print(f"polamp plan: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
         return 2
-    extra = {"wait": args.wait} if args.wait else {}
-    result = plan_query(problem, policy, args.planner, seed=args.seed, time_limit=args.time_limit,
-                        max_samples=args.max_samples, progress=True, **extra)
-    args.out.mkdir(parents=True, exist_ok=True)
+    result = plan(problem, args.planner, policy, **settings)
     print(json.dumps({"scene": scene, "task": args.task, "npcs": len(problem.npcs), **result.metrics()}, indent=2))
     from planners.show import plot_plan, replay
 
@@ -116,20 +116,17 @@ def _plan(args: argparse.Namespace) -> int:
     return 0 if result.success else 1
 
 
-def plan_query(problem, policy, planner: str, **settings):
-    """Run the named planner on ``problem``: "rrt" or "astar" (the paper's), or "rrt+wait" /
-    "astar+wait" (allowed to stop and stand 2 s among moving cars: ``SearchSettings.wait``)."""
-    from planners.astar import POLAMPAStar, AStarSettings
-    from planners.rrt import POLAMPRRT, RRTSettings
+def _output_folder(path: Path) -> None:
+    """Make the output folder now: a path that cannot be one would otherwise be found only
+    after the search, and the plan lost."""
+    from planners import PlanningError
 
-    if planner.endswith("+wait"):
-        planner = planner[:-len("+wait")]
-        settings = {"wait": 2.0, **{k: v for k, v in settings.items() if v is not None}}
-    kinds = {"rrt": (POLAMPRRT, RRTSettings), "astar": (POLAMPAStar, AStarSettings)}
-    if planner not in kinds:
-        raise ValueError(f"planner must be one of {sorted(kinds)}, got {planner!r}")
-    cls, settings_cls = kinds[planner]
-    return cls(problem, policy, settings_cls(**settings)).plan()
+    if path.exists() and not path.is_dir():
+        raise PlanningError(f"--out {path} exists and is not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a parent is a file, no permission, ...
+        raise PlanningError(f"--out {path}: cannot make the folder ({exc.strerror})") from exc
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -160,7 +157,8 @@ def main(argv: list[str] | None = None) -> int:
                        help="start a new run from this checkpoint (its observation may be a prefix of the run's)")
     train.add_argument("--goal-bearing", type=float, default=45.0,
                        help="empty stage: goals within this many degrees of the start heading (180: all around)")
-    train.add_argument("--env-config", default="{}", help='JSON env config for training, e.g. {"reward_weights": [...]}')
+    train.add_argument("--env-config", default="{}",
+                       help='JSON env config for training, e.g. {"reward_weights": [...]}')
     train.set_defaults(handler=_train)
 
     ev = sub.add_parser("evaluate", help="success, collision and time to goal of a checkpoint on a task set")
@@ -186,17 +184,19 @@ def main(argv: list[str] | None = None) -> int:
     ship.add_argument("--command", required=True, help="the command that made the run (for the record)")
     ship.add_argument("--out", default=None, help="file name under agents/checkpoints (default: polamp_ppo.zip)")
     ship.set_defaults(handler=_ship)
-    plan = sub.add_parser("plan", help="plan with POLAMP on a map with moving cars; write plan.png, plan.json, plan.mp4")
+    plan = sub.add_parser("plan",
+                          help="plan with POLAMP on a map with moving cars; write plan.png, plan.json, plan.mp4")
     plan.add_argument("--map", default="map2", help="map1, map2 or map3 (default: map2)")
     plan.add_argument("--npcs", type=int, default=20,
                       help="moving cars: a shipped set of 0-70 in steps of 10, on map2 and map3 (default: 20)")
     plan.add_argument("--static", dest="npcs", action="store_const", const=None,
                       help="the map's static tasks, no moving cars (map1-3)")
     plan.add_argument("--task", type=int, default=0, help="task index in the scene")
-    plan.add_argument("--planner", choices=("rrt", "astar"), default="rrt")
-    plan.add_argument("--wait", type=float, default=0.0,
+    plan.add_argument("--planner", default="rrt",
+                      help="rrt or astar (the paper's), rrt+wait or astar+wait (may stand 2 s among moving cars)")
+    plan.add_argument("--wait", type=float, default=None,
                       help="among moving cars, let the planner stop and stand this many seconds before a steer "
-                           "(0: the paper's planners)")
+                           "(default: 0 for rrt and astar, the paper's planners; 2 for the +wait forms)")
     plan.add_argument("--seed", type=int, default=0)
     plan.add_argument("--checkpoint", type=Path, default=None,
                       help="SB3 .zip (default: the shipped static-stage policy, polamp_ppo_static.zip)")

@@ -1,0 +1,60 @@
+"""One entry point for every planner: ``plan(problem, "rrt")``.
+
+The CLI, the benchmarks and the notebooks name a planner rather than import its class, so
+they all get the same variants ("+wait") and the same checks: an unknown planner or setting
+is a PlanningError that lists the valid ones (not a TypeError from a dataclass), and a bad
+value is refused before the search starts (see ``SearchSettings.check``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+from planners.astar import POLAMPAStar
+from planners.problem import PlanningError, Problem
+from planners.result import PlanResult
+from planners.rrt import POLAMPRRT
+from planners.search import PolicyLike, Search, SearchSettings, Steer
+
+WAIT = 2.0  # s: how long the "+wait" forms stand still before a steer, unless told otherwise
+
+# name: (search, settings that name implies). The "+wait" forms may stop and stand among
+# moving cars (``SearchSettings.wait``; not in the paper, whose planners are "rrt" and "astar")
+PLANNERS: dict[str, tuple[type[Search], dict]] = {
+    "rrt": (POLAMPRRT, {}),
+    "astar": (POLAMPAStar, {}),
+    "rrt+wait": (POLAMPRRT, {"wait": WAIT}),
+    "astar+wait": (POLAMPAStar, {"wait": WAIT}),
+}
+
+
+def settings_for(planner: str, **settings) -> SearchSettings:
+    """The named planner's settings object, checked. Cheap, so a caller can refuse a bad
+    command line before it loads a policy or builds a problem."""
+    if planner not in PLANNERS:
+        raise PlanningError(f"unknown planner {planner!r}; the planners are {', '.join(PLANNERS)}")
+    search, implied = PLANNERS[planner]
+    valid = [f.name for f in fields(search.settings_type)]
+    unknown = sorted(set(settings) - set(valid))
+    if unknown:
+        raise PlanningError(f"unknown setting{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
+                            f"for {planner}; its settings are {', '.join(valid)}")
+    made = search.settings_type(**{**implied, **settings})
+    if implied.get("wait") and not made.wait > 0:
+        raise PlanningError(f"{planner} stands still before it steers: its wait must be > 0 seconds, got "
+                            f"{made.wait!r} (plan with {planner.split('+')[0]} for no wait)")
+    return made
+
+
+def plan(problem: Problem, planner: str = "rrt", policy: PolicyLike = None, steer: Steer | None = None,
+         **settings) -> PlanResult:
+    """Plan ``problem`` with the named planner (a key of ``PLANNERS``).
+
+    ``policy`` is a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the shipped
+    static-stage policy); or pass ``steer``, a ready object with RLSteer's interface, instead.
+    ``settings`` are the planner's settings fields (RRTSettings, AStarSettings), e.g. seed,
+    time_limit, max_samples, wait; the "+wait" forms wait ``WAIT`` s unless given ``wait``.
+    """
+    checked = settings_for(planner, **settings)
+    search = PLANNERS[planner][0]
+    return search(problem, policy, checked, steer=steer).plan()

@@ -1,0 +1,151 @@
+"""The planning sweep's results file (benchmarks/planning.py): what a row's resume key holds,
+how rows of other settings and torn lines are met, and that the committed files still read."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+QUERY = {"planner": "rrt", "scene": "map1", "task": 0, "seed": 0}
+
+
+@pytest.fixture(scope="module")
+def planning():
+    """benchmarks/planning.py as its scripts import it (they run with their folder on the path)."""
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        yield importlib.import_module("planning")
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+
+
+def old_row(**fields) -> dict:
+    """A row as the sweep wrote them before rows said what made them (checkpoint, settings)."""
+    return {**QUERY, "planner_name": "POLAMP-RRT", "success": True, "time_to_reach_s": 34.3, "samples": 237,
+            "rollouts": 640, "runtime_s": 0.83, "trajectory_steps": 343, "message": "reached", "time_limit": 60.0,
+            **fields}
+
+
+def fake_result():
+    """A failed plan, made up: for tests of the results file, not of planning."""
+    from planners.result import PlanResult
+
+    return PlanResult(planner="POLAMP-X", success=False, trajectory=np.zeros((0, 8)), time_to_reach=None,
+                      samples=0, rollouts=0, runtime=0.0, message="fake")
+
+
+def write_rows(path: Path, rows: list[dict], tail: str = "") -> Path:
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows) + tail)
+    return path
+
+
+def test_old_rows_count_as_made_with_the_defaults(planning, tmp_path):
+    from agents.policy import STATIC
+
+    results = write_rows(tmp_path / "r.jsonl", [old_row()])
+    for checkpoint in (None, STATIC, str(STATIC.with_suffix(""))):  # the shipped one, named or not
+        (row,) = planning.run_sweep([QUERY], results, checkpoint, 60.0, run=False)
+        assert row["checkpoint"] == planning.checkpoint_id(None) and row["settings"] == {}
+
+
+def test_the_committed_results_still_report(planning):
+    for name in ("static_maps.jsonl", "dynamic_maps.jsonl"):
+        path = BENCHMARKS / "results" / name
+        rows = planning.read_rows(path)
+        queries = [{k: r[k] for k in planning.QUERY_KEYS} for r in rows]
+        assert len(planning.run_sweep(queries, path, None, 60.0, run=False)) == len(rows) > 0
+
+
+@pytest.mark.parametrize("run", [False, True], ids=["report-only", "run"])
+@pytest.mark.parametrize("change", ["time limit", "checkpoint", "settings"])
+def test_rows_of_other_settings_are_refused(planning, tmp_path, change, run):
+    """Neither tabulated under another command's header nor taken as done for it."""
+    from agents.policy import SHIPPED
+
+    results = write_rows(tmp_path / "r.jsonl", [old_row()])
+    checkpoint, time_limit, settings = None, 60.0, {}
+    if change == "time limit":
+        time_limit = 30.0
+    elif change == "checkpoint":
+        checkpoint = SHIPPED  # the empty-stage policy, not the static one the old rows were made with
+    else:
+        settings = {"n_neighbors": 3}
+    with pytest.raises(planning.ResultsError) as caught:
+        planning.run_sweep([QUERY], results, checkpoint, time_limit, run=run, settings=settings)
+    message = str(caught.value)
+    assert message.startswith(f"{results} holds 1 row made with other settings (checkpoint sha256 ")
+    assert "--results " in message and "r-" in message
+    assert results.read_text().count("\n") == 1  # untouched
+
+
+def test_the_resume_key_holds_what_made_the_row(planning, tmp_path, monkeypatch):
+    """A planned row carries its checkpoint, time limit and settings; a rerun of the same
+    command plans nothing; the same query with another setting is refused."""
+    results = tmp_path / "r.jsonl"
+    (row,) = planning.run_sweep([QUERY], results, None, 60.0, settings={"n_neighbors": 4})
+    assert row["checkpoint"] == planning.checkpoint_id(None) and len(row["checkpoint"]) == 16
+    assert row["time_limit"] == 60.0 and row["settings"] == {"n_neighbors": 4} and row["planner_name"] == "POLAMP-RRT"
+
+    def no_planning(*args, **kwargs):
+        raise AssertionError("a done query was planned again")
+
+    monkeypatch.setattr(planning, "plan", no_planning)
+    assert planning.run_sweep([QUERY], results, None, 60.0, settings={"n_neighbors": 4}) == [row]
+    with pytest.raises(planning.ResultsError, match="made with other settings"):
+        planning.run_sweep([QUERY], results, None, 60.0, settings={"n_neighbors": 5})
+    with pytest.raises(planning.PlanningError,
+                       match=r"no planner of this sweep \(astar, rrt\) has the setting 'neighbours'"):
+        planning.run_sweep([QUERY, {**QUERY, "planner": "astar"}], results, None, 60.0, settings={"neighbours": 4})
+
+
+def test_a_setting_goes_to_the_planners_that_have_it(planning, tmp_path, monkeypatch):
+    """n_neighbors is RRT's: the A* queries of the same sweep plan without it."""
+    calls = []
+    monkeypatch.setattr(planning, "plan", lambda problem, planner, policy, **settings:
+                        calls.append((planner, settings)) or fake_result())
+    queries = [QUERY, {**QUERY, "planner": "astar"}]
+    rows = planning.run_sweep(queries, tmp_path / "r.jsonl", None, 60.0, settings={"n_neighbors": 3})
+    assert calls == [("rrt", {"seed": 0, "time_limit": 60.0, "n_neighbors": 3}),
+                     ("astar", {"seed": 0, "time_limit": 60.0})]
+    assert [r["settings"] for r in rows] == [{"n_neighbors": 3}] * 2  # what the sweep was given
+
+
+def test_a_torn_last_line_is_dropped_with_a_warning(planning, tmp_path, capsys):
+    other = {**QUERY, "seed": 1}
+    results = write_rows(tmp_path / "r.jsonl", [old_row()], tail=json.dumps(old_row(seed=1))[:40])
+    assert [r["seed"] for r in planning.run_sweep([QUERY, other], results, None, 60.0, run=False)] == [0]
+    assert f"warning: {results}, line 2: dropped a torn last line" in capsys.readouterr().err
+    assert results.read_text().count("\n") == 1  # reading alone leaves the file as it is
+
+
+def test_a_resumed_sweep_cuts_the_torn_line_before_appending(planning, tmp_path, monkeypatch):
+    monkeypatch.setattr(planning, "plan", lambda *args, **kwargs: fake_result())
+    other = {**QUERY, "seed": 1}
+    results = write_rows(tmp_path / "r.jsonl", [old_row()], tail=json.dumps(old_row(seed=1))[:40])
+    rows = planning.run_sweep([QUERY, other], results, None, 60.0)
+    assert [r["seed"] for r in rows] == [0, 1] and rows[1]["message"] == "fake"
+    assert [json.loads(line)["seed"] for line in results.read_text().splitlines()] == [0, 1]
+
+
+def test_a_complete_last_row_without_its_newline_is_kept(planning, tmp_path, monkeypatch):
+    """... and the next row goes on a line of its own."""
+    monkeypatch.setattr(planning, "plan", lambda *args, **kwargs: fake_result())
+    results = tmp_path / "r.jsonl"
+    results.write_text(json.dumps(old_row()))  # no newline
+    assert len(planning.run_sweep([QUERY, {**QUERY, "seed": 1}], results, None, 60.0)) == 2
+    assert [json.loads(line)["seed"] for line in results.read_text().splitlines()] == [0, 1]
+
+
+def test_a_torn_line_inside_the_file_is_an_error_naming_file_and_line(planning, tmp_path):
+    torn = '{"planner": "rr\n'
+    results = write_rows(tmp_path / "r.jsonl", [old_row()], tail=torn + json.dumps(old_row(seed=1)) + "\n")
+    with pytest.raises(planning.ResultsError,
+                       match=rf"^{re.escape(str(results))}, line 2: not a JSON row, and not the last"):
+        planning.run_sweep([QUERY], results, None, 60.0, run=False)
