@@ -17,8 +17,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from polamp_env import config as config_module
-from polamp_env import core
+from polamp_env import config as config_module, core
 from polamp_env.core import REWARD_TERMS
 from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
@@ -113,7 +112,8 @@ class BatchedParkingEnv(VectorEnv):
         """Put env ``i`` on a new task: drawn from the task source, or the ``task`` given."""
         source = self.source
         if task is None:
-            scene, task = source.draw(self._rngs[i], lambda s, st: self.pose_problem(s, st, self._extra_npc_poses) is None)
+            extra = self._extra_npc_poses
+            scene, task = source.draw(self._rngs[i], lambda s, st: self.pose_problem(s, st, extra) is None)
         for st, what in ((task.start, "start"), (task.goal, "goal")):
             problem = self.pose_problem(scene, st)
             if problem:
@@ -153,7 +153,8 @@ class BatchedParkingEnv(VectorEnv):
         if options and "config" in options:
             raise ValueError("the batched env takes its config at construction; make a new one to change it")
         if seed is not None:
-            seeds = seed if isinstance(seed, (list, tuple, np.ndarray)) else [int(seed) + i for i in range(self.num_envs)]
+            many = isinstance(seed, (list, tuple, np.ndarray))
+            seeds = seed if many else [int(seed) + i for i in range(self.num_envs)]
             if len(seeds) != self.num_envs:
                 raise ValueError(f"got {len(seeds)} seeds for {self.num_envs} envs")
             self._rngs = [np.random.default_rng(s) for s in seeds]

@@ -76,7 +76,8 @@ class TaskSource:
             elif isinstance(s, Scene):
                 scenes.append(s)
             else:
-                raise ConfigError(f"scene must be a scene name, a Scene, a list of them or None, got {type(s).__name__}")
+                raise ConfigError("scene must be a scene name, a Scene, a list of them or None, "
+                                  f"got {type(s).__name__}")
         if not scenes:
             raise ConfigError("scene is an empty list")
         extra = np.asarray(c["obstacles"], dtype=np.float64).reshape(-1, 5) if len(c["obstacles"]) else np.zeros((0, 5))
@@ -124,7 +125,8 @@ class TaskSource:
                 if is_free(scene, t.start) and is_free(scene, t.goal):
                     break
             else:
-                raise ConfigError(f"could not sample a collision-free task in 1000 tries on map {self.scenes[scene].size}")
+                raise ConfigError("could not sample a collision-free task in 1000 tries on map "
+                                  f"{self.scenes[scene].size}")
             task = Task(t.start, t.goal, self.extra_npcs)
         if self.npc_count:
             s = self.scenes[scene]

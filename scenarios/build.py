@@ -188,10 +188,40 @@ def window(big: Scene, k: int) -> Scene:
     return Scene(f"{big.name}-window{k}", FRAGMENT, tuple(boxes), tasks, 10, meta)
 
 
+# training traffic like the evaluation maps': each one-NPC task of a fragment, plus 0-10 cars from
+# the dynamic maps' generator (turning, stopping, crossing)
+TRAFFIC_TASKS = {"train": 40, "val": 10}
+TRAFFIC_MAX_NPCS, TRAFFIC_DURATION = 10, 32.0  # s: longer than an episode (300 steps)
+
+
+def traffic(k: int) -> list[Scene]:
+    """Fragment ``k``'s traffic task sets: its first one-NPC tasks (start, goal and adversarial
+    car), each with a seeded number of extra cars drawn from 0..TRAFFIC_MAX_NPCS."""
+    scenes = []
+    for split, n_tasks in TRAFFIC_TASKS.items():
+        source = read(DATA / f"fragment{k}-dyn-{split}.json.gz") if split == "train" else \
+            read(DATA / f"fragment{k}-dyn-{split}.json")
+        seed = [k, list(TRAFFIC_TASKS).index(split), 7]
+        rng = np.random.default_rng(seed)
+        tasks, counts = [], []
+        for task in source.tasks[:n_tasks]:
+            count = int(rng.integers(0, TRAFFIC_MAX_NPCS + 1))
+            extra, _ = gen.place_npcs(rng, count, source.size, source.boxes, [task.start, task.goal],
+                                      duration=TRAFFIC_DURATION, placements=1)
+            tasks.append(Task(task.start, task.goal, task.npcs + tuple(extra)))
+            counts.append(count)
+        meta = {"source": f"the first {n_tasks} tasks of fragment{k}-dyn-{split} (start, goal, one-NPC car)",
+                "npc_generator": "scenarios.generators.place_npcs (the dynamic maps' generator), placements=1: "
+                                 "a car whose script ends early stops there",
+                "npc_seed": seed, "extra_npcs": counts, "npc_duration_s": TRAFFIC_DURATION}
+        scenes.append(Scene(f"fragment{k}-traffic-{split}", source.size, source.boxes, tuple(tasks), 10, meta))
+    return scenes
+
+
 def _job(args) -> list[str]:
     kind, arg, reference = args
     scenes = {"big": lambda: [big_map(arg, reference)], "fragment": lambda: fragment(arg, reference),
-              "dynamic": lambda: [dynamic_map(arg, reference)],
+              "dynamic": lambda: [dynamic_map(arg, reference)], "traffic": lambda: traffic(arg),
               "window": lambda: [window(read(DATA / f"{arg}.json"), k) for k in range(len(WINDOW_ORIGINS))]}[kind]()
     out = []
     for scene in scenes:
@@ -207,13 +237,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reference", type=Path, required=True, help="folder of the authors' files (with maps/)")
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--only", choices=["big", "fragment", "dynamic", "window"], default=None)
+    parser.add_argument("--only", choices=["big", "fragment", "dynamic", "window", "traffic"], default=None)
     args = parser.parse_args()
     DATA.mkdir(exist_ok=True)
     jobs = [("dynamic", "map2", args.reference), ("dynamic", "map3", args.reference)]
     jobs += [("big", i, args.reference) for i in range(3)]
     jobs += [("fragment", k, args.reference) for k in range(12)]
     jobs += [("window", m, args.reference) for m in ("map2", "map3")]  # after "big": they read its files
+    jobs += [("traffic", k, args.reference) for k in range(12)]  # after "fragment": they read its files
     jobs = [j for j in jobs if args.only in (None, j[0])]
     with Pool(args.jobs) as pool:
         for names in pool.imap_unordered(_job, jobs):

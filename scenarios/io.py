@@ -71,7 +71,8 @@ def read(path: str | Path, validate: bool = True, shape: CarShape = CarShape()) 
     except json.JSONDecodeError as exc:
         raise SceneError(path, f"line {exc.lineno} column {exc.colno}", f"not valid JSON ({exc.msg})") from exc
     except RecursionError as exc:  # the parser recurses once per nesting level; no scene nests deeply
-        raise SceneError(path, "file", "nested too deeply to be a scene (arrays or objects inside one another)") from exc
+        raise SceneError(path, "file",
+                         "nested too deeply to be a scene (arrays or objects inside one another)") from exc
     scene = scene_from_dict(data, path)
     if validate:
         check_scene(scene, path, shape)
@@ -133,7 +134,8 @@ def scene_from_dict(data: Any, source: Any = "<scene>") -> Scene:
     if data.get("format") != FORMAT:
         raise SceneError(source, "format", f"expected {FORMAT!r}, got {data.get('format')!r}")
     if data.get("version") != VERSION:
-        raise SceneError(source, "version", f"unsupported version {data.get('version')!r} (this reader knows {VERSION})")
+        raise SceneError(source, "version",
+                         f"unsupported version {data.get('version')!r} (this reader knows {VERSION})")
     _known_keys(data, SCENE_KEYS, "", source)
     name = _get(data, "name", "", source, str)
     size = _numbers(_get(data, "size", "", source, list), 2, "size", source)
@@ -271,7 +273,8 @@ def _from_center(values: list[float], shape: CarShape) -> np.ndarray:
     return np.concatenate([rear_axle_pose(np.array(values[:3]), shape), values[3:5]])
 
 
-def read_authors_tasks(path: str | Path, shape: CarShape = CarShape()) -> list[tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
+def read_authors_tasks(path: str | Path,
+                       shape: CarShape = CarShape()) -> list[tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
     """``(start, goal, obstacle)`` rear-axle states of a ``*_map*.txt`` / ``tasks.txt`` file.
 
     The authors' poses name the body centre (see the reference README); ``obstacle`` is the

@@ -121,7 +121,7 @@ def test_grid_broad_phase_lidar_matches_a_scan_of_every_box():
             for k in range(NB):
                 for r in every:
                     want[k] = min(want[k], core.ray_rect(cx, cy, cos_b[k], sin_b[k], r))
-                for t in ((sizes[s][0] - cx) / cos_b[k] if cos_b[k] > 0 else -cx / cos_b[k] if cos_b[k] < 0 else np.inf,
-                          (sizes[s][1] - cy) / sin_b[k] if sin_b[k] > 0 else -cy / sin_b[k] if sin_b[k] < 0 else np.inf):
+                for c, o, extent in ((cos_b[k], cx, sizes[s][0]), (sin_b[k], cy, sizes[s][1])):
+                    t = (extent - o) / c if c > 0 else -o / c if c < 0 else np.inf
                     want[k] = min(want[k], max(t, 0.0))
             np.testing.assert_allclose(got, want, atol=1e-9)

@@ -18,8 +18,7 @@ import numpy as np
 from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.envs.common.observation import ObservationType
 
-from polamp_env import config as config_module
-from polamp_env import core
+from polamp_env import config as config_module, core
 from polamp_env.core import REWARD_TERMS
 from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
@@ -164,7 +163,8 @@ class PolampParkingEnv(AbstractEnv):
         corners = kinematics.footprint(state, self.car)
         w, h = self.scene_size
         if corners.min() < 0 or np.any(corners[:, 0] > w) or np.any(corners[:, 1] > h):
-            raise ConfigError(f"the {what} {np.round(state[:3], 3).tolist()} puts the car outside the map [0, {w}] x [0, {h}]")
+            raise ConfigError(f"the {what} {np.round(state[:3], 3).tolist()} puts the car outside the map "
+                              f"[0, {w}] x [0, {h}]")
         if not self._is_free(self.world, state, npcs=False):
             raise ConfigError(f"the {what} {np.round(state[:3], 3).tolist()} puts the car inside an obstacle")
 
