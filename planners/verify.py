@@ -113,15 +113,18 @@ def verify(trajectory: np.ndarray, size: tuple[float, float], boxes: np.ndarray,
     for k in np.flatnonzero(np.abs(steps - dt) > 1e-6)[:3]:
         bad(int(k + 1), f"row {k + 1}: time step {steps[k]:.6f} s, not dt = {dt} s")
     eps = 1e-6  # bounds hold to the 6 decimals plan.json keeps
-    for name, values, low, high in (("v", v, limits.v_min, limits.v_max), ("gamma", g, -limits.gamma_max, limits.gamma_max),
-                                    ("a", a, -limits.a_max, limits.a_max), ("omega", w, -limits.omega_max, limits.omega_max)):
+    for name, values, low, high in (("v", v, limits.v_min, limits.v_max),
+                                    ("gamma", g, -limits.gamma_max, limits.gamma_max),
+                                    ("a", a, -limits.a_max, limits.a_max),
+                                    ("omega", w, -limits.omega_max, limits.omega_max)):
         out = np.flatnonzero((values < low - eps) | (values > high + eps))
         for k in out[:3]:
             bad(int(k), f"row {k}: {name} = {values[k]:.6g} outside [{low:.6g}, {high:.6g}]")
     if start is not None:
         s = np.asarray(start, dtype=np.float64)
         if math.hypot(x[0] - s[0], y[0] - s[1]) > TOL_STATE or abs(float(_wrap(th[0] - s[2]))) > TOL_STATE:
-            bad(0, f"row 0: the trajectory starts at {traj[0, 1:4].round(3).tolist()}, not at the start {s[:3].round(3).tolist()}")
+            bad(0, f"row 0: the trajectory starts at {traj[0, 1:4].round(3).tolist()}, "
+                   f"not at the start {s[:3].round(3).tolist()}")
     # the controls reproduce the states
     for k in range(len(traj) - 1):
         v1 = min(max(v[k] + a[k] * dt, limits.v_min), limits.v_max)
@@ -195,7 +198,8 @@ def _check_collisions(traj, size, boxes, npc_poses, car: Car, dt, bad, max_probl
             if hit is not None:
                 when = t[k] + hit * dt
                 where = "at" if hit in (0.0, 1.0) else "between stamps, at"
-                bad(k if hit == 0.0 else k + 1, f"t = {when:.3f} s (row {k}): the car overlaps {name} ({where} that time)")
+                bad(k if hit == 0.0 else k + 1,
+                    f"t = {when:.3f} s (row {k}): the car overlaps {name} ({where} that time)")
                 if len(problems) >= max_problems:
                     return
 
