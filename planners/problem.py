@@ -15,8 +15,7 @@ import numba
 import numpy as np
 
 import scenarios
-from polamp_env import config as env_config
-from polamp_env import core
+from polamp_env import config as env_config, core
 from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
 from scenarios.scene import NPCScript, Scene, Task

@@ -26,10 +26,7 @@ import numpy as np
 from planners.problem import Problem
 from planners.result import PlanResult
 from planners.search import PolicyLike, Search, SearchSettings, is_non_negative, is_positive, is_whole, require
-
-
-def _wrap(a):
-    return (a + math.pi) % (2 * math.pi) - math.pi
+from scenarios.kinematics import wrap_angle
 
 
 @dataclass
@@ -89,7 +86,7 @@ class POLAMPRRT(Search):
         alive = np.flatnonzero(tree.alive[:tree.size])
         delta = target[:2] - tree.states[alive, :2]
         distance = np.hypot(delta[:, 0], delta[:, 1])
-        turn = np.abs(_wrap(np.arctan2(delta[:, 1], delta[:, 0]) - tree.states[alive, 2]))
+        turn = np.abs(wrap_angle(np.arctan2(delta[:, 1], delta[:, 0]) - tree.states[alive, 2]))
         return alive[np.argsort(distance + s.heading_weight * turn, kind="stable")[:s.n_neighbors]]
 
     def _least_radius(self) -> float:
@@ -102,19 +99,19 @@ class POLAMPRRT(Search):
         the car's; the target's heading is the circle's at that point."""
         origin, s = self.tree.states[node], self.settings
         delta = target[:2] - origin[:2]
-        bearing = _wrap(math.atan2(delta[1], delta[0]) - origin[2])
+        bearing = wrap_angle(math.atan2(delta[1], delta[0]) - origin[2])
         clipped = min(max(bearing, -s.max_bearing), s.max_bearing)
         step = min(float(np.hypot(*delta)) if clipped == bearing else s.extend_radius, s.extend_radius)
         step = max(step, 2 * self._least_radius() * abs(math.sin(clipped)), 1.0)
         direction = origin[2] + clipped
         return np.array([origin[0] + step * math.cos(direction), origin[1] + step * math.sin(direction),
-                         _wrap(origin[2] + 2 * clipped), 0.0, 0.0])
+                         wrap_angle(origin[2] + 2 * clipped), 0.0, 0.0])
 
     def reachable(self, node: int, target: np.ndarray) -> bool:
         """The tangent circle from ``node`` to ``target`` is wide enough and clear of static boxes."""
         origin = self.tree.states[node]
         delta = target[:2] - origin[:2]
-        chord, bearing = float(np.hypot(*delta)), _wrap(math.atan2(delta[1], delta[0]) - origin[2])
+        chord, bearing = float(np.hypot(*delta)), wrap_angle(math.atan2(delta[1], delta[0]) - origin[2])
         if chord < 2 * self._least_radius() * abs(math.sin(bearing)) - 1e-9:
             return False
         n = max(int(chord), 1)

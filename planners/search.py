@@ -25,6 +25,7 @@ from planners.problem import PlanningError, Problem
 from planners.result import PlanResult, stitch
 from planners.steer import PolicyNet, RLSteer, Segment
 from planners.verify import Car, Limits, verify
+from scenarios.kinematics import wrap_angle
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -341,8 +342,8 @@ class Search(ABC):
             return False
         if cone is None:
             return True
-        bearing = abs(_wrap(math.atan2(delta[1], delta[0]) - state[2]))
-        return bearing <= cone[0] and abs(_wrap(goal[2] - state[2])) <= cone[1]
+        bearing = abs(wrap_angle(math.atan2(delta[1], delta[0]) - state[2]))
+        return bearing <= cone[0] and abs(wrap_angle(goal[2] - state[2])) <= cone[1]
 
     def _accept(self, node: int, goal_segment: Segment) -> bool:
         """Verify the path start -> node -> goal; on a fault prune the edge it lies on."""
@@ -383,9 +384,6 @@ class Search(ABC):
     def _run(self) -> None:
         """Grow the tree until the goal is reached (``self.found``), the limit, or the time budget."""
 
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def verify_trajectory(traj: np.ndarray, problem: Problem, tolerance=(0.5, math.pi / 18)):

@@ -204,8 +204,9 @@ class RLSteer:
             raise PlanningError(f"the policy gives {policy.n_actions} actions; RL-Steer needs 2 (a, omega)")
         v_index = len(problem.obs_spec.offsets) + FEATURES.index("v")
         if not (np.allclose(ours.low, theirs.low) and np.allclose(ours.high, theirs.high)):
-            hint = " (its speed feature goes below 0: it was trained with reverse on; plan with config={'reverse': True})" \
-                if theirs.low[v_index] < 0 <= ours.low[v_index] else ""
+            reverse = theirs.low[v_index] < 0 <= ours.low[v_index]
+            hint = (" (its speed feature goes below 0: it was trained with reverse on; plan with "
+                    "config={'reverse': True})") if reverse else ""
             raise PlanningError(f"the policy's observation bounds differ from the env's{hint}")
         if not (tolerance[0] > 0 and tolerance[1] > 0):
             raise PlanningError(f"steer tolerance must be positive, got {tolerance}")

@@ -206,7 +206,9 @@ def traffic(k: int) -> list[Scene]:
         tasks, counts = [], []
         for task in source.tasks[:n_tasks]:
             count = int(rng.integers(0, TRAFFIC_MAX_NPCS + 1))
-            extra, _ = gen.place_npcs(rng, count, source.size, source.boxes, [task.start, task.goal],
+            # the one-NPC car's start is kept clear like the robot's (NPC starts may not overlap)
+            keep_clear = [task.start, task.goal] + [npc.state for npc in task.npcs]
+            extra, _ = gen.place_npcs(rng, count, source.size, source.boxes, keep_clear,
                                       duration=TRAFFIC_DURATION, placements=1)
             tasks.append(Task(task.start, task.goal, task.npcs + tuple(extra)))
             counts.append(count)

@@ -41,6 +41,9 @@ class SceneError(ValueError):
         self.source, self.where, self.problem = str(source), where, problem
         super().__init__(f"{source}: {where}: {problem}")
 
+    def __reduce__(self):  # rebuilt from its parts, so it crosses process boundaries (multiprocessing)
+        return type(self), (self.source, self.where, self.problem)
+
 
 # ---------------------------------------------------------------- our JSON format
 

@@ -47,7 +47,8 @@ def test_steer_is_an_episode_of_the_batched_env(model, net, scene_name, task):
     """From the task's start at step 0, the steer drives exactly the env's episode."""
     scene = scenarios.load(scene_name)
     problem = Problem.from_scene(scene, task)
-    segment = RLSteer(net, problem, tolerance=(0.3, math.pi / 18)).steer(problem.start[None], [0], problem.goal[None])[0]
+    steer = RLSteer(net, problem, tolerance=(0.3, math.pi / 18))
+    segment = steer.steer(problem.start[None], [0], problem.goal[None])[0]
     env = BatchedParkingEnv(1, {"scene": scene, "task_index": task})
     env.reset_one(0, scene.tasks[task], 0)
     obs, states = env.observations(), [env.state[0].copy()]
@@ -131,7 +132,8 @@ def test_faulty_path_is_pruned_not_returned(net):
                                                           np.array([[40.0, 20.0, 0.0, 0, 0]]))[0]
     assert seg.reached  # in the open: straight through where WALLED has its box
     bad = search.tree.add(0, seg)
-    goal_seg = RLSteer(net, Problem(OPEN, seg.end, GOAL)).steer(seg.end[None], [seg.last_step], np.array([GOAL + [0, 0]]))[0]
+    steer = RLSteer(net, Problem(OPEN, seg.end, GOAL))
+    goal_seg = steer.steer(seg.end[None], [seg.last_step], np.array([GOAL + [0, 0]]))[0]
     assert goal_seg.reached
     assert not search._accept(bad, goal_seg)
     assert not search.tree.alive[bad] and "static box 0" in search.rejected[0]
