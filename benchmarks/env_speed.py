@@ -1,10 +1,15 @@
-"""Steps per second of ``polamp-parking-v0`` against highway-env's ``parking-v0``, same run.
+"""Steps per second of ``polamp-parking-v0`` against highway-env's ``parking-v0``, same run,
+and the cost of a step against the number of static boxes (the broad phase).
 
-The polamp scene is the issue's: a 100 x 60 m map, 40 static boxes and 10 NPC cars on
-random control scripts, render off, random actions, auto-reset. Writes its table into
-BENCHMARKS.md (the section between the markers) and prints it.
+1. A 100 x 60 m map, 40 static boxes and 10 NPC cars on random control scripts, render off,
+   random actions, auto-reset: polamp-parking-v0 (pymunk) against parking-v0.
+2. A 1 km x 1 km map with 60, 1,000 and 10,000 car-sized boxes: microseconds per car-step of
+   the batched env (N = 16, numba kernels with a uniform grid over the boxes) beside the pymunk
+   env (Chipmunk's spatial index) on the same scene and tasks.
 
-    python benchmarks/env_speed.py [--seconds 12] [--rounds 3]
+Writes both tables into BENCHMARKS.md (the sections between the markers) and prints them.
+
+    python benchmarks/env_speed.py [--seconds 12] [--rounds 3] [--broad-phase-only]
 """
 
 from __future__ import annotations
@@ -19,9 +24,13 @@ import numpy as np
 from tqdm import tqdm
 
 import polamp_env  # noqa: F401  (registers the id)
-from report import BENCHMARKS_MD, write_section
+from polamp_env.batched import BatchedParkingEnv
+from report import BENCHMARKS_MD, machine_line, write_section
 from scenarios import kinematics
+from scenarios.generators import sample_static_task
 from scenarios.scene import Box, NPCScript, Scene, Task
+
+BOX_COUNTS = (60, 1_000, 10_000)
 
 
 def benchmark_scene(seed: int = 0, n_boxes: int = 40, n_npcs: int = 10) -> Scene:
@@ -60,12 +69,65 @@ def steps_per_second(env: gym.Env, seconds: float, seed: int = 0) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def large_map_scene(n_boxes: int, seed: int = 0, n_tasks: int = 64) -> Scene:
+    """A 1 km x 1 km map with ``n_boxes`` car-sized boxes at random and tasks by the static sampler."""
+    rng = np.random.default_rng(seed)
+    size = (1000.0, 1000.0)
+    boxes = tuple(Box(rng.uniform(5, 995), rng.uniform(5, 995), rng.uniform(-np.pi, np.pi), 3.8, 2.0)
+                  for _ in range(n_boxes))
+    tasks = tuple(sample_static_task(rng, boxes, size) for _ in range(n_tasks))
+    return Scene(f"1km-{n_boxes}-boxes", size, boxes, tasks)
+
+
+def microseconds_per_car_step(scene: Scene, seconds: float, batched: bool) -> float:
+    """Forward-biased random actions with auto-reset, on the batched env (N = 16) or the pymunk env."""
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (64, 16, 2))
+    actions[..., 0] = np.abs(actions[..., 0])
+    if batched:
+        env = BatchedParkingEnv(16, {"scene": scene})
+        env.reset(seed=0)
+        env.step(actions[0])  # compiles
+        k, start = 0, time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            env.step(actions[k % 64])
+            k += 1
+        return (time.perf_counter() - start) / (k * 16) * 1e6
+    env = gym.make("polamp-parking-v0", config={"scene": scene})
+    env.reset(seed=0)
+    k, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        _, _, terminated, truncated, _ = env.step(actions[k % 64, k % 16])
+        k += 1
+        if terminated or truncated:
+            env.reset()
+    return (time.perf_counter() - start) / k * 1e6
+
+
+def broad_phase_section(seconds: float) -> str:
+    lines = ["| boxes on 1 km x 1 km | batched env, us per car-step | pymunk env, us per step | batched / pymunk |",
+             "|---:|---:|---:|---:|"]
+    for n_boxes in tqdm(BOX_COUNTS, desc="broad phase"):
+        scene = large_map_scene(n_boxes)
+        ours, theirs = (microseconds_per_car_step(scene, seconds, b) for b in (True, False))
+        lines.append(f"| {n_boxes:,} | {ours:.1f} | {theirs:.1f} | {ours / theirs:.2f} |")
+    table = "\n".join(lines)
+    print(table)
+    return (f"## Step cost against the number of boxes (`python benchmarks/env_speed.py`)\n\n"
+            f"Forward-biased random actions with auto-reset, no NPCs, {seconds:g} s per cell; {machine_line()}.\n\n"
+            f"{table}\n")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=12.0, help="time per environment, over all rounds")
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--broad-phase-only", action="store_true", help="only the step cost against box count")
     parser.add_argument("--out", type=Path, default=BENCHMARKS_MD)
     args = parser.parse_args()
+    write_section(args.out, "broad_phase", broad_phase_section(args.seconds / 3))
+    if args.broad_phase_only:
+        return
     import highway_env  # noqa: F401  (registers parking-v0)
 
     envs = {"polamp-parking-v0 (100x60 m, 40 boxes, 10 NPCs, 39-beam lidar)":

@@ -6,9 +6,11 @@ from __future__ import annotations
 import json
 import math
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
+import polamp_env  # noqa: F401  (registers polamp-parking-v0)
 from polamp_env.batched import BatchedParkingEnv
 from polamp_env.tasks import ConfigError
 from scenarios.io import SceneError, read, scene_from_dict
@@ -178,3 +180,26 @@ def test_deeply_nested_scene_file_is_a_scene_error(tmp_path):
     path.write_text("[" * 100_000 + "]" * 100_000)
     with pytest.raises(SceneError, match=r"deep\.json: file: nested too deeply"):
         read(path)
+
+
+def test_a_failed_reconfiguring_reset_keeps_the_config_before_it():
+    env = gym.make("polamp-parking-v0", config={"max_steps": 50})
+    env.reset(seed=0)
+    inside_a_box = {"obstacles": [[20.0, 20.0, 0.0, 6.0, 6.0]], "start": [20.0, 20.0, 0.0, 0.0, 0.0],
+                    "goal": [30.0, 30.0, 0.0, 0.0, 0.0]}
+    with pytest.raises(ConfigError, match="inside an obstacle"):
+        env.reset(options={"config": inside_a_box})
+    obs, _ = env.reset(seed=1)  # the config before the failed one still works
+    assert env.unwrapped.config["max_steps"] == 50 and env.unwrapped.config["start"] is None
+    assert obs in env.observation_space
+
+
+def test_the_batched_env_refuses_to_step_before_reset():
+    env = BatchedParkingEnv(3, {})
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros((3, 2)))
+    env.reset_one(1)
+    with pytest.raises(RuntimeError, match=r"envs \[0, 2\]"):
+        env.step(np.zeros((3, 2)))
+    env.reset(seed=0)
+    env.step(np.zeros((3, 2)))

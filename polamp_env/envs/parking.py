@@ -10,7 +10,6 @@ world and an offscreen pygame renderer.
 
 from __future__ import annotations
 
-import copy
 import math
 
 import gymnasium as gym
@@ -172,7 +171,7 @@ class PolampParkingEnv(AbstractEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """highway-env's reset (config from ``options["config"]``, ``_reset``, the observation
         type, ``_info``); a config that fails keeps the one before it, so the next reset works."""
-        before = copy.deepcopy(self.config)
+        before = self.config  # configure() builds a new dict, so this one stays as it was
         try:
             return super().reset(seed=seed, options=options)
         except Exception:
