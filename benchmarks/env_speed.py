@@ -15,7 +15,6 @@ Writes both tables into BENCHMARKS.md (the sections between the markers) and pri
 from __future__ import annotations
 
 import argparse
-import platform
 import time
 from pathlib import Path
 
@@ -147,8 +146,7 @@ def main() -> None:
     section = (f"## Environment speed (`python benchmarks/env_speed.py --seconds {args.seconds:g} "
                f"--rounds {args.rounds}`)\n\n"
                f"Random actions, render off, one process, median of {args.rounds} alternating rounds; "
-               f"{platform.processor() or platform.machine()}, "
-               f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}.\n\n{table}\n")
+               f"{machine_line()}.\n\n{table}\n")
     write_section(args.out, "env_speed", section)
 
 

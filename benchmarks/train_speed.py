@@ -12,7 +12,6 @@
 from __future__ import annotations
 
 import argparse
-import platform
 import time
 from pathlib import Path
 
@@ -25,7 +24,7 @@ from tqdm import tqdm
 from agents.train import TrainSettings
 from polamp_env.batched import BatchedParkingEnv
 from polamp_env.sb3 import PolampVecEnv
-from report import BENCHMARKS_MD, write_section
+from report import BENCHMARKS_MD, machine_line, write_section
 from scenarios.generators import sample_static_task
 from scenarios.scene import Box, Scene
 
@@ -116,9 +115,7 @@ def main() -> None:
     print(table)
     section = (f"## Training speed (`python benchmarks/train_speed.py --seconds {args.seconds:g} "
                f"--ppo-steps {args.ppo_steps}`)\n\n"
-               f"Forward-biased random actions with auto-reset; {platform.machine()}, "
-               f"Python {platform.python_version()}, "
-               f"{time.strftime('%Y-%m-%d')}.\n\n{table}\n")
+               f"Forward-biased random actions with auto-reset; {machine_line()}.\n\n{table}\n")
     write_section(args.out, "train_speed", section)
 
 

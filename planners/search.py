@@ -24,7 +24,7 @@ from tqdm.auto import tqdm
 from planners.problem import PlanningError, Problem
 from planners.result import PlanResult, stitch
 from planners.steer import PolicyNet, RLSteer, Segment
-from planners.verify import Car, Limits, verify
+from planners.verify import verify
 from scenarios.kinematics import wrap_angle
 
 if TYPE_CHECKING:
@@ -390,8 +390,5 @@ def verify_trajectory(traj: np.ndarray, problem: Problem, tolerance=(0.5, math.p
     """The independent verifier on ``traj``, fed plain numbers from ``problem``."""
     steps = np.rint(traj[:, 0] / problem.dt).astype(np.int64)
     npcs = problem.npc_poses_at_steps(steps) if len(problem.npcs) else np.zeros((0, len(traj), 3))
-    c, lim = problem.car, problem.limits
-    return verify(traj, problem.size, problem.scene.box_array(), npcs, problem.goal,
-                  Car(c.length, c.width, c.wheelbase, c.rear_overhang),
-                  Limits(lim.a_max, lim.omega_max, lim.v_min, lim.v_max, lim.gamma_max, lim.dt),
+    return verify(traj, problem.size, problem.scene.box_array(), npcs, problem.goal, problem.car, problem.limits,
                   problem.start, tolerance)

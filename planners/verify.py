@@ -1,6 +1,7 @@
 """An independent check of a plan: shapely polygons and the car's equations in closed form.
 
-Nothing here imports the simulator. The verifier re-derives every row from the previous one
+Nothing here imports the simulator (only the car's parameter types from
+``scenarios.kinematics``, not its model). The verifier re-derives every row from the previous one
 (eq. 1 under a zero-order hold: v and gamma take their new values, then the rear axle follows
 that circle exactly), checks every bound, and checks the car against static boxes, the map
 border and every NPC at every time stamp *and between stamps*: inside a step each body moves
@@ -18,25 +19,9 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon, box
 
+from scenarios.kinematics import CarShape, VehicleLimits
+
 TOL_STATE = 1e-5  # m, rad, m/s: plans stored with 6 decimals must still pass
-
-
-@dataclass(frozen=True)
-class Car:
-    length: float = 3.8
-    width: float = 2.0
-    wheelbase: float = 2.5
-    rear_overhang: float = 0.65
-
-
-@dataclass(frozen=True)
-class Limits:
-    a_max: float = 5.0
-    omega_max: float = math.pi / 12
-    v_min: float = 0.0
-    v_max: float = 4.0
-    gamma_max: float = math.pi / 6
-    dt: float = 0.1
 
 
 @dataclass
@@ -87,7 +72,8 @@ def _screw(p0: np.ndarray, p1: np.ndarray, f: float) -> tuple[float, float, floa
 
 
 def verify(trajectory: np.ndarray, size: tuple[float, float], boxes: np.ndarray, npc_poses: np.ndarray,
-           goal: np.ndarray, car: Car = Car(), limits: Limits = Limits(), start: np.ndarray | None = None,
+           goal: np.ndarray, car: CarShape = CarShape(), limits: VehicleLimits = VehicleLimits(),
+           start: np.ndarray | None = None,
            tolerance: tuple[float, float] = (0.5, math.pi / 18), max_problems: int = 20) -> Verification:
     """Check a trajectory ``(n, 8)`` of rows (t, x, y, theta, v, gamma, a, omega).
 
@@ -147,7 +133,7 @@ def verify(trajectory: np.ndarray, size: tuple[float, float], boxes: np.ndarray,
     return Verification(not problems, [p[1] for p in problems[:max_problems]], problems[0][0] if problems else None)
 
 
-def _check_collisions(traj, size, boxes, npc_poses, car: Car, dt, bad, max_problems, problems) -> None:
+def _check_collisions(traj, size, boxes, npc_poses, car: CarShape, dt, bad, max_problems, problems) -> None:
     t, x, y, th, v, g = traj.T[:6]
     width, height = size
     slab = 10.0
@@ -229,9 +215,12 @@ def _first_contact(car_poly, obs_poly, k: int, relative_reach: float, depth_limi
 def verify_record(record: dict, tolerance: tuple[float, float] = (0.5, math.pi / 18)) -> Verification:
     """Verify a ``plan.json`` record: trajectory, scene, NPC poses at its stamps, car, limits."""
     c, lim = record["car"], record["limits"]
-    car = Car(c["length"], c["width"], c["wheelbase"], c["rear_overhang"])
-    limits = Limits(lim["a_max"], lim["omega_max"], lim["v_min"], lim["v_max"], lim["gamma_max"], lim["dt"])
+    car = CarShape(c["length"], c["width"], c["wheelbase"], c["rear_overhang"])
+    limits = VehicleLimits(lim["a_max"], lim["omega_max"], lim["v_min"], lim["v_max"], lim["gamma_max"], lim["dt"])
     traj = np.asarray(record["trajectory"], dtype=np.float64)
     npcs = np.asarray(record["npc_poses"]["poses"], dtype=np.float64).reshape(-1, len(traj), 3)
     return verify(traj, tuple(record["scene"]["size"]), np.asarray(record["scene"]["boxes"]).reshape(-1, 5), npcs,
                   np.asarray(record["goal"]), car, limits, np.asarray(record["start"]), tolerance)
+
+
+Car, Limits = CarShape, VehicleLimits  # older names, kept until planners/astar_cmp.py moves to CarShape / VehicleLimits
