@@ -55,6 +55,9 @@ class Stage:
     validation: list       # scene names or Scenes
     target: float          # validation success at the paper's tolerance that ends the stage
     env: dict = field(default_factory=dict)  # env config of the stage (training and validation)
+    # further task sets validated (at the current tolerance) and recorded at every validation,
+    # without a say in the schedule: name -> scene names
+    report: dict = field(default_factory=dict)
 
 
 @functools.lru_cache(maxsize=4)
@@ -65,8 +68,16 @@ def empty_tasks(name: str, n: int, seed: int, max_bearing: float = math.pi / 4) 
     return Scene(name, (40.0, 40.0), tasks=tuple(sample_empty_task(rng, max_bearing=max_bearing) for _ in range(n)))
 
 
+# in the traffic stage a traffic task (0-10 cars besides the one-NPC car) is drawn this many
+# times as often as it would be among the one-NPC tasks: 40 traffic tasks against 400 one-NPC
+# tasks per fragment makes that half of the episodes
+TRAFFIC_WEIGHT = 10
+
+
 def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi / 4) -> Stage:
-    """The curriculum's stages: empty maps, the static fragments, the fragments with one NPC."""
+    """The curriculum's stages: empty maps, the static fragments, the fragments with one NPC;
+    and "traffic", the one-NPC stage with half its episodes among 1-11 moving cars (the
+    dynamic maps' generator), validated on the same one-NPC sets as "dynamic"."""
     frags = range(N_FRAGMENTS)
     if name == "empty":
         # the paper's "empty environment": no walls either, so the car can learn its turning circles
@@ -79,7 +90,12 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
     if name == "dynamic":
         return Stage("dynamic", [f"fragment{k}-dyn-train" for k in frags], [f"fragment{k}-dyn-val" for k in frags],
                      0.85)
-    raise ValueError(f"unknown stage {name!r}: use empty, static or dynamic")
+    if name == "traffic":
+        traffic = [f"fragment{k}-traffic-train" for k in frags] * TRAFFIC_WEIGHT
+        return Stage("traffic", traffic + [f"fragment{k}-dyn-train" for k in frags],
+                     [f"fragment{k}-dyn-val" for k in frags], 0.85,
+                     report={"traffic": [f"fragment{k}-traffic-val" for k in frags]})
+    raise ValueError(f"unknown stage {name!r}: use empty, static, dynamic or traffic")
 
 
 @dataclass
@@ -234,20 +250,27 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
         result = _validate(model, current, settings, tolerance)
         at_last_step = state["tolerance"] == len(tolerances) - 1
         final = result if at_last_step else _validate(model, current, settings, tolerances[-1])
+        reports = {label: _validate(model, dataclasses.replace(current, validation=scenes), settings, tolerance)
+                   for label, scenes in current.report.items()}
         state["wall"] += time.time() - started
         entry = {"timesteps": state["timesteps"], "stage": current.name, "tolerance": tolerance[0],
                  "learning_rate": rate, "success": result.success_rate, "collision": result.collision_rate,
                  "timeout": result.timeout_rate, "success_paper_tolerance": final.success_rate, "wall": state["wall"],
                  "train_return": _mean(model.ep_info_buffer, "r"),
                  "train_success": _mean(model.ep_info_buffer, "is_success")}
+        for label, extra in reports.items():
+            entry[f"success_{label}"], entry[f"collision_{label}"] = extra.success_rate, extra.collision_rate
         state["history"].append(entry)
-        for key in ("success", "collision", "success_paper_tolerance", "train_return", "train_success"):
+        for key in ("success", "collision", "success_paper_tolerance", "train_return", "train_success",
+                    *(f"success_{label}" for label in reports)):
             if entry[key] is not None:
                 model.logger.record(f"eval/{key}", entry[key])
         model.logger.dump(state["timesteps"])
         log(f"[{current.name}] {state['timesteps']:,} steps, tol {tolerance[0]:g} m: "
             f"val success {result.success_rate:.1%} (collisions {result.collision_rate:.1%}), "
-            f"at 0.3 m {final.success_rate:.1%}, {state['wall'] / 60:.1f} min")
+            f"at 0.3 m {final.success_rate:.1%}, "
+            + "".join(f"{label} {r.success_rate:.1%}, " for label, r in reports.items())
+            + f"{state['wall'] / 60:.1f} min")
         best = state.setdefault("best", {}).get(current.name)
         if best is None or final.success_rate > best["success_paper_tolerance"]:
             # a tighter tolerance can set a policy back for a while: keep the best one seen
