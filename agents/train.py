@@ -168,7 +168,21 @@ class _Progress(BaseCallback):
         self.bar.close()
 
 
-def _env(current: Stage, settings: TrainSettings, tolerance: tuple[float, float], seed: int):
+def new_model(venv, settings: TrainSettings, tensorboard_log: Path | None = None) -> PPO:
+    """A fresh PPO of ``settings`` on ``venv``, with ``settings.init_from``'s weights if given."""
+    model = PPO("MlpPolicy", venv, n_steps=settings.n_steps, batch_size=settings.batch_size,
+                n_epochs=settings.n_epochs, learning_rate=settings.learning_rate, gamma=settings.gamma,
+                gae_lambda=settings.gae_lambda, ent_coef=settings.ent_coef, seed=settings.seed,
+                policy_kwargs={"net_arch": list(settings.net_arch)},
+                tensorboard_log=None if tensorboard_log is None else str(tensorboard_log), device="cpu", verbose=0)
+    if settings.init_from:
+        # load_policy: the shipped checkpoints are weights only, which PPO.load refuses
+        grow_into(model, load_policy(settings.init_from))
+    return model
+
+
+def stage_env(current: Stage, settings: TrainSettings, tolerance: tuple[float, float], seed: int):
+    """The SB3 VecEnv a stage trains on."""
     config = {"scene": current.train, "max_steps": settings.max_steps, **current.env, **settings.extra}
     batched = BatchedParkingEnv(settings.n_envs, config)
     batched.set_goal_tolerance(*tolerance)
@@ -180,7 +194,8 @@ def _env(current: Stage, settings: TrainSettings, tolerance: tuple[float, float]
     return venv
 
 
-def _validate(model: PPO, current: Stage, settings: TrainSettings, tolerance) -> Evaluation:
+def validate(model: PPO, current: Stage, settings: TrainSettings, tolerance) -> Evaluation:
+    """Success of ``model`` on the stage's validation sets at ``tolerance`` (m, rad)."""
     tol = {"distance": tolerance[0], "heading": tolerance[1]}
     config = {"max_steps": settings.max_steps, **current.env, **settings.extra, "goal_tolerance": tol}
     return evaluate(sb3_policy(model), current.validation, config, name=f"{current.name}-val")
@@ -218,7 +233,7 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
     while state["stage"] < len(names):
         current = stage(names[state["stage"]], settings.n_empty_tasks, settings.goal_bearing)
         tolerance = tolerances[state["tolerance"]]
-        venv = _env(current, settings, tolerance, settings.seed + state["timesteps"])
+        venv = stage_env(current, settings, tolerance, settings.seed + state["timesteps"])
         if model is None:
             if model_path.exists():
                 # the settings of this call win over the saved ones (e.g. a lower learning rate to settle a
@@ -230,14 +245,8 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
                     {"timesteps": state["timesteps"], "learning_rate": settings.learning_rate,
                      "ent_coef": settings.ent_coef, "n_epochs": settings.n_epochs, "batch_size": settings.batch_size})
             else:
-                model = PPO("MlpPolicy", venv, n_steps=settings.n_steps, batch_size=settings.batch_size,
-                            n_epochs=settings.n_epochs, learning_rate=settings.learning_rate, gamma=settings.gamma,
-                            gae_lambda=settings.gae_lambda, ent_coef=settings.ent_coef, seed=settings.seed,
-                            policy_kwargs={"net_arch": list(settings.net_arch)}, tensorboard_log=str(run / "tb"),
-                            device="cpu", verbose=0)
+                model = new_model(venv, settings, run / "tb")
                 if settings.init_from:
-                    # load_policy: the shipped checkpoints are weights only, which PPO.load refuses
-                    grow_into(model, load_policy(settings.init_from))
                     log(f"initialised from {settings.init_from}")
         else:
             model.set_env(venv)
@@ -247,10 +256,10 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
         model.learn(settings.eval_every, reset_num_timesteps=False, tb_log_name="ppo",
                     callback=_Progress(settings.eval_every, f"{current.name} tol {tolerance[0]:g} m"))
         state["timesteps"] = int(model.num_timesteps)
-        result = _validate(model, current, settings, tolerance)
+        result = validate(model, current, settings, tolerance)
         at_last_step = state["tolerance"] == len(tolerances) - 1
-        final = result if at_last_step else _validate(model, current, settings, tolerances[-1])
-        reports = {label: _validate(model, dataclasses.replace(current, validation=scenes), settings, tolerance)
+        final = result if at_last_step else validate(model, current, settings, tolerances[-1])
+        reports = {label: validate(model, dataclasses.replace(current, validation=scenes), settings, tolerance)
                    for label, scenes in current.report.items()}
         state["wall"] += time.time() - started
         entry = {"timesteps": state["timesteps"], "stage": current.name, "tolerance": tolerance[0],

@@ -75,6 +75,17 @@ def _curves(args: argparse.Namespace) -> int:
     return 0
 
 
+def _imitate(args: argparse.Namespace) -> int:
+    from polamp.imitate import ImitationSettings, imitate
+
+    env = json.loads(args.env_config)
+    settings = ImitationSettings(stage=args.stage, tasks_per_set=args.tasks_per_set, epochs=args.epochs,
+                                 learning_rate=args.learning_rate, env=tuple(sorted(env.items())),
+                                 init_from=None if args.init_from is None else str(args.init_from), seed=args.seed)
+    imitate(args.run, settings)
+    return 0
+
+
 def _ship(args: argparse.Namespace) -> int:
     from agents.policy import CHECKPOINTS, SHIPPED
     from agents.ship import ship
@@ -177,6 +188,18 @@ def main(argv: list[str] | None = None) -> int:
     curves.add_argument("runs", nargs="+", help="run folders, optionally as label=folder")
     curves.add_argument("--out", type=Path, default=Path("curves.png"))
     curves.set_defaults(handler=_curves)
+
+    imit = sub.add_parser("imitate", help="behaviour-clone the policy from A*-CMP's demonstrations (then fine-tune "
+                                          "with polamp train --init-from RUN/bc.zip)")
+    imit.add_argument("--run", type=Path, required=True, help="run folder (demonstrations, bc.zip, record.json)")
+    imit.add_argument("--stage", default="dynamic", help="the curriculum stage whose training tasks the expert solves")
+    imit.add_argument("--tasks-per-set", type=int, default=150)
+    imit.add_argument("--epochs", type=int, default=30)
+    imit.add_argument("--learning-rate", type=float, default=3e-4)
+    imit.add_argument("--init-from", type=Path, default=None, help="start from this checkpoint's weights")
+    imit.add_argument("--seed", type=int, default=0)
+    imit.add_argument("--env-config", default="{}", help="JSON env options of the training env")
+    imit.set_defaults(handler=_imitate)
 
     ship = sub.add_parser("ship", help="copy a run's best checkpoint into the package, with its record")
     ship.add_argument("--run", type=Path, required=True)

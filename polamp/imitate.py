@@ -1,0 +1,84 @@
+"""``polamp imitate``: warm-start the steering policy from an expert that knows the moving cars.
+
+1. Demonstrations: A*-CMP's local solver on a stage's training tasks, replayed in the training
+   env (``planners.expert``), cached in the run folder.
+2. Behaviour cloning of the policy mean (``agents.imitation``), starting from ``init_from``.
+3. Validation on the stage's validation sets, at the stage's first tolerance and the paper's.
+
+The result, ``<run>/bc.zip``, is a full SB3 checkpoint for ``polamp train --init-from`` (PPO
+fine-tuning). ``<run>/record.json`` holds the settings, the expert's solve rate, the losses and
+the validations. Rerunning with the same settings reuses the cached demonstrations; other
+settings in the same folder are refused, so one folder never mixes two experiments.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+
+from agents.imitation import behaviour_clone
+from agents.train import TOLERANCES, TrainSettings, new_model, stage, stage_env, validate
+from planners.expert import Demos, expert_demos
+
+
+@dataclass(frozen=True)
+class ImitationSettings:
+    stage: str = "dynamic"
+    tasks_per_set: int = 150       # expert tasks from each of the stage's training sets
+    expert_time_limit: float = 5.0  # s per task
+    epochs: int = 30
+    batch_size: int = 1024
+    learning_rate: float = 3e-4
+    init_from: str | None = None   # the policy to start from (its observation may be a prefix of ours)
+    env: tuple = ()                # env config items (training env options), as sorted (key, value) pairs
+    seed: int = 0
+
+
+def imitate(run_dir: str | Path, settings: ImitationSettings, log=print) -> dict:
+    run = Path(run_dir)
+    run.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)
+    wanted = json.loads(json.dumps(asdict(settings)))
+    settings_path = run / "settings.json"
+    if settings_path.exists() and json.loads(settings_path.read_text()) != wanted:
+        raise ValueError(f"{run} holds an imitation run with other settings ({settings_path}); "
+                         "use a new run folder")
+    settings_path.write_text(json.dumps(wanted, indent=2))
+    env_config = dict(settings.env)
+    current = stage(settings.stage)
+    demos_path = run / "demos.npz"
+    started = time.time()
+    if demos_path.exists():
+        demos = Demos.load(demos_path)
+        log(f"reusing {len(demos.obs):,} demonstration steps from {demos_path}")
+    else:
+        config = {**current.env, **env_config}
+        demos = expert_demos(sorted(set(current.train)), config, settings.tasks_per_set,
+                             time_limit=settings.expert_time_limit)
+        demos.save(demos_path)
+    demo_seconds = time.time() - started
+    log(f"expert solved {demos.solved:.1%} of {len(demos.tasks)} tasks: {len(demos.obs):,} steps")
+    train_settings = TrainSettings(stages=(settings.stage,), extra=env_config, init_from=settings.init_from,
+                                   seed=settings.seed)
+    venv = stage_env(current, train_settings, TOLERANCES[0], settings.seed)
+    model = new_model(venv, train_settings)
+    tolerances = (TOLERANCES[0], TOLERANCES[-1])
+    before = {f"{t[0]:g} m": validate(model, current, train_settings, t).success_rate for t in tolerances}
+    started = time.time()
+    losses = behaviour_clone(model, demos.obs, demos.actions, settings.epochs, settings.batch_size,
+                             settings.learning_rate, settings.seed)
+    bc_seconds = time.time() - started
+    after = {f"{t[0]:g} m": validate(model, current, train_settings, t).success_rate for t in tolerances}
+    model.save(run / "bc.zip")
+    reached = sum(t["reached"] for t in demos.tasks) / max(len(demos.tasks), 1)
+    record = {"settings": wanted, "expert_solved": demos.solved, "expert_reached": reached,
+              "demo_steps": len(demos.obs),
+              "demo_seconds": round(demo_seconds, 1), "bc_seconds": round(bc_seconds, 1), "losses": losses,
+              "validation_before": before, "validation_after": after}
+    (run / "record.json").write_text(json.dumps(record, indent=2))
+    log(f"validation success before {before}, after behaviour cloning {after}; wrote {run / 'bc.zip'}")
+    return record

@@ -1,0 +1,68 @@
+"""Expert demonstrations and behaviour cloning.
+
+The expert's demonstration is replayed in the other simulator (the pymunk env) and must reach
+the goal there without a collision; behaviour cloning must fit a known mapping.
+"""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+
+import polamp_env  # noqa: F401  (registers polamp-parking-v0)
+from agents.imitation import behaviour_clone
+from planners.expert import expert_demos
+from polamp_env.batched import BatchedParkingEnv
+from polamp_env.sb3 import PolampVecEnv
+from scenarios.scene import NPCScript, Scene, Task
+
+CENTER_OFFSET = 3.8 / 2 - 0.65
+
+
+def crossing_scene() -> Scene:
+    """A goal 20 m ahead; a car crosses the line between at 2 m/s, 8 m ahead of the start."""
+    npc = NPCScript([15.0, 4.0 - CENTER_OFFSET, math.pi / 2, 2.0, 0.0], np.zeros((1, 2)))
+    task = Task(np.array([5.0, 12.0, 0.0, 0.0, 0.0]), np.array([25.0, 12.0, 0.0, 0.0, 0.0]), (npc,))
+    return Scene("crossing", (40.0, 24.0), (), (task,))
+
+
+def test_expert_demonstration_replays_to_the_goal_in_the_pymunk_env():
+    scene = crossing_scene()
+    demos = expert_demos([scene], {}, progress=False)
+    assert demos.tasks[0]["solved"] and demos.tasks[0]["reached"]
+    assert demos.obs.shape == (len(demos.actions), 49) and np.all(np.abs(demos.actions) <= 1.0)
+    env = gym.make("polamp-parking-v0", config={"scene": scene, "task_index": 0})
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_allclose(obs, demos.obs[0], atol=1e-5)  # the same first observation
+    for k, action in enumerate(demos.actions):
+        obs, _, terminated, truncated, info = env.step(action)
+        assert not info["is_collision"], k
+        if terminated or truncated:
+            break
+    assert info["is_success"] and k == len(demos.actions) - 1
+
+
+def test_behaviour_cloning_fits_the_policy_mean_to_the_demonstrations():
+    venv = PolampVecEnv(BatchedParkingEnv(4, {}))
+    model = PPO("MlpPolicy", venv, n_steps=8, batch_size=32, seed=0, device="cpu", policy_kwargs={"net_arch": [64]})
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-1, 1, (2000, 49)).astype(np.float32)
+    actions = (0.5 * obs[:, :2] - 0.3 * obs[:, 40:42]).astype(np.float32)  # a linear expert
+    log_std = model.policy.log_std.detach().clone()
+    losses = behaviour_clone(model, obs, actions, epochs=60, batch_size=256, learning_rate=1e-3, progress=False)
+    assert losses[-1] < 0.1 * losses[0]
+    predicted, _ = model.predict(obs[:200], deterministic=True)
+    assert np.abs(predicted - actions[:200]).mean() < 0.05
+    assert np.array_equal(model.policy.log_std.detach(), log_std)  # the action noise is PPO's to keep
+
+
+def test_behaviour_cloning_refuses_mismatched_demonstrations():
+    model = PPO("MlpPolicy", PolampVecEnv(BatchedParkingEnv(2, {})), n_steps=8, batch_size=16, device="cpu")
+    with pytest.raises(ValueError, match="observations must be"):
+        behaviour_clone(model, np.zeros((10, 48)), np.zeros((10, 2)), progress=False)
+    with pytest.raises(ValueError, match="actions must be"):
+        behaviour_clone(model, np.zeros((10, 49)), np.zeros((10, 3)), progress=False)
+    with pytest.raises(ValueError, match="finite"):
+        behaviour_clone(model, np.full((10, 49), np.nan), np.zeros((10, 2)), progress=False)
