@@ -80,6 +80,7 @@ def _imitate(args: argparse.Namespace) -> int:
 
     env = json.loads(args.env_config)
     settings = ImitationSettings(stage=args.stage, tasks_per_set=args.tasks_per_set, epochs=args.epochs,
+                                 expert_time_limit=args.expert_time_limit,
                                  learning_rate=args.learning_rate, env=tuple(sorted(env.items())),
                                  init_from=None if args.init_from is None else str(args.init_from), seed=args.seed)
     imitate(args.run, settings)
@@ -194,6 +195,7 @@ def main(argv: list[str] | None = None) -> int:
     imit.add_argument("--run", type=Path, required=True, help="run folder (demonstrations, bc.zip, record.json)")
     imit.add_argument("--stage", default="dynamic", help="the curriculum stage whose training tasks the expert solves")
     imit.add_argument("--tasks-per-set", type=int, default=150)
+    imit.add_argument("--expert-time-limit", type=float, default=5.0, help="seconds of search per expert task")
     imit.add_argument("--epochs", type=int, default=30)
     imit.add_argument("--learning-rate", type=float, default=3e-4)
     imit.add_argument("--init-from", type=Path, default=None, help="start from this checkpoint's weights")
