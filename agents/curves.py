@@ -13,10 +13,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 def plot_curves(runs: dict[str, str | Path], out: str | Path) -> Path:
     """Validation success (at the tolerance in force and at the paper's) and training return
-    against steps, one line style per run; stage changes are marked."""
+    against steps, one line style per run; stage changes are marked. A run is its folder or
+    its state file (e.g. a record under docs/training/)."""
     fig, (ax_s, ax_r) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     for label, run in runs.items():
-        state = json.loads((Path(run) / "state.json").read_text())
+        path = Path(run)
+        state = json.loads((path if path.suffix == ".json" else path / "state.json").read_text())
         h = state["history"]
         if not h:
             continue

@@ -128,6 +128,16 @@ class TrainSettings:
     extra: dict = field(default_factory=dict)  # env config for training and validation (e.g. reward_weights)
     # a new run starts from this checkpoint's weights (its observation may be a prefix of ours)
     init_from: str | None = None
+    # steps at the start of a run with the actor frozen, so that the critic learns the values of
+    # the policy it starts from (a behaviour-cloned actor on a critic trained for another policy
+    # collapsed to 0 % within 0.5M steps of PPO: docs/training/levers.md)
+    critic_warmup: int = 0
+
+
+def actor_parameters(model: PPO) -> list:
+    """The parameters that move the policy's actions (not the critic's)."""
+    policy = model.policy
+    return [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]
 
 
 def grow_into(model: PPO, source: PPO) -> None:
@@ -253,6 +263,16 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
         rate = settings.final_learning_rate if state["tolerance"] == len(tolerances) - 1 else settings.learning_rate
         model.learning_rate, model.lr_schedule = rate, ConstantSchedule(rate)
         started = time.time()
+        if state["timesteps"] < settings.critic_warmup:
+            frozen = actor_parameters(model)
+            for p in frozen:
+                p.requires_grad_(False)
+            warmup = settings.critic_warmup - state["timesteps"]
+            model.learn(warmup, reset_num_timesteps=False, tb_log_name="ppo",
+                        callback=_Progress(warmup, f"{current.name} critic warm-up"))
+            for p in frozen:
+                p.requires_grad_(True)
+            state.setdefault("critic_warmup", int(model.num_timesteps))
         model.learn(settings.eval_every, reset_num_timesteps=False, tb_log_name="ppo",
                     callback=_Progress(settings.eval_every, f"{current.name} tol {tolerance[0]:g} m"))
         state["timesteps"] = int(model.num_timesteps)

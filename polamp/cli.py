@@ -41,7 +41,8 @@ def _train(args: argparse.Namespace) -> int:
                              stages=tuple(args.stages.split(",")), curriculum=not args.no_curriculum,
                              extra=json.loads(args.env_config), gamma=args.gamma, ent_coef=args.ent_coef,
                              normalize_reward=args.normalize_reward, goal_bearing=math.radians(args.goal_bearing),
-                             init_from=None if args.init_from is None else str(args.init_from))
+                             init_from=None if args.init_from is None else str(args.init_from),
+                             critic_warmup=args.critic_warmup)
     state = train(args.run, settings)
     print(json.dumps(state["stages"], indent=2))
     return 0
@@ -167,6 +168,8 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--no-curriculum", action="store_true", help="train on the last stage only, from scratch")
     train.add_argument("--init-from", type=Path, default=None,
                        help="start a new run from this checkpoint (its observation may be a prefix of the run's)")
+    train.add_argument("--critic-warmup", type=int, default=0,
+                       help="steps at the start of a new run that train only the critic (after --init-from)")
     train.add_argument("--goal-bearing", type=float, default=45.0,
                        help="empty stage: goals within this many degrees of the start heading (180: all around)")
     train.add_argument("--env-config", default="{}",

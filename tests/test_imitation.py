@@ -9,6 +9,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 from stable_baselines3 import PPO
 
 import polamp_env  # noqa: F401  (registers polamp-parking-v0)
@@ -66,3 +67,17 @@ def test_behaviour_cloning_refuses_mismatched_demonstrations():
         behaviour_clone(model, np.zeros((10, 49)), np.zeros((10, 3)), progress=False)
     with pytest.raises(ValueError, match="finite"):
         behaviour_clone(model, np.full((10, 49), np.nan), np.zeros((10, 2)), progress=False)
+
+
+def test_a_frozen_actor_leaves_the_policy_as_it_was_while_the_critic_learns():
+    from agents.train import actor_parameters
+
+    model = PPO("MlpPolicy", PolampVecEnv(BatchedParkingEnv(4, {})), n_steps=64, batch_size=64, seed=0,
+                device="cpu", policy_kwargs={"net_arch": [32]})
+    actor = [p.detach().clone() for p in actor_parameters(model)]
+    critic = [p.detach().clone() for p in model.policy.value_net.parameters()]
+    for p in actor_parameters(model):
+        p.requires_grad_(False)
+    model.learn(256)
+    assert all(torch.equal(a, p) for a, p in zip(actor, actor_parameters(model)))
+    assert not all(torch.equal(c, p) for c, p in zip(critic, model.policy.value_net.parameters()))
