@@ -11,15 +11,16 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
-def plot_curves(runs: dict[str, str | Path], out: str | Path) -> Path:
+def plot_curves(runs: dict[str, str | Path], out: str | Path, max_steps: float | None = None) -> Path:
     """Validation success (at the tolerance in force and at the paper's) and training return
     against steps, one line style per run; stage changes are marked. A run is its folder or
-    its state file (e.g. a record under docs/training/)."""
+    its state file (e.g. a record under docs/training/); ``max_steps`` cuts every run there, to
+    compare runs at equal steps."""
     fig, (ax_s, ax_r) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     for label, run in runs.items():
         path = Path(run)
         state = json.loads((path if path.suffix == ".json" else path / "state.json").read_text())
-        h = state["history"]
+        h = [e for e in state["history"] if max_steps is None or e["timesteps"] <= max_steps]
         if not h:
             continue
         steps = [e["timesteps"] / 1e6 for e in h]
@@ -28,7 +29,7 @@ def plot_curves(runs: dict[str, str | Path], out: str | Path) -> Path:
                   label=f"{label}: success at 0.3 m / 10 deg")
         ax_r.plot(steps, [e["train_return"] if e["train_return"] is not None else float("nan") for e in h],
                   color=line.get_color(), label=label)
-        for s in state["stages"]:
+        for s in (s for s in state["stages"] if max_steps is None or s["end_timesteps"] <= max_steps):
             for ax in (ax_s, ax_r):
                 ax.axvline(s["end_timesteps"] / 1e6, color=line.get_color(), alpha=0.3)
             ax_s.text(s["end_timesteps"] / 1e6, 2, f" end of {s['stage']}", rotation=90, fontsize=7)

@@ -72,7 +72,7 @@ def _curves(args: argparse.Namespace) -> int:
     from agents.curves import plot_curves
 
     runs = dict(item.split("=", 1) if "=" in item else (Path(item).name, item) for item in args.runs)
-    print(plot_curves(runs, args.out))
+    print(plot_curves(runs, args.out, args.max_steps))
     return 0
 
 
@@ -191,6 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     curves = sub.add_parser("curves", help="plot the learning curves of training runs to a PNG")
     curves.add_argument("runs", nargs="+", help="run folders, optionally as label=folder")
     curves.add_argument("--out", type=Path, default=Path("curves.png"))
+    curves.add_argument("--max-steps", type=float, default=None, help="cut every run at this many steps")
     curves.set_defaults(handler=_curves)
 
     imit = sub.add_parser("imitate", help="behaviour-clone the policy from A*-CMP's demonstrations (then fine-tune "
