@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3 import PPO
 from stable_baselines3.common.save_util import load_from_zip_file
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 CHECKPOINTS = Path(__file__).parent / "checkpoints"
 SHIPPED = CHECKPOINTS / "polamp_ppo.zip"  # the empty stage (96 % at 0.3 m): the steer in open space
@@ -53,19 +54,34 @@ def is_weights_only(path: str | Path) -> bool:
         return OPTIMIZER_ENTRY not in z.namelist()
 
 
+class _Spaces(gym.Env):
+    """An env that only carries the spaces SB3 builds a model's networks from."""
+
+    def __init__(self, observation_space: gym.Space, action_space: gym.Space) -> None:
+        self.observation_space, self.action_space = observation_space, action_space
+
+    def reset(self, *, seed=None, options=None):
+        raise CheckpointError("a model loaded from a weights-only checkpoint has no environment; set one to train")
+
+    def step(self, action):
+        raise CheckpointError("a model loaded from a weights-only checkpoint has no environment; set one to train")
+
+
 def _load_weights_only(path: Path, device: str) -> PPO:
-    """A PPO model from a weights-only zip, built as ``PPO.load`` builds one (its saved
-    attributes, then the networks), with the policy's weights loaded strictly."""
+    """A PPO model from a weights-only zip: SB3's public constructor on the saved spaces and
+    network settings, then the policy's weights loaded strictly (every weight present, none
+    extra). It has no optimiser state: training it starts a fresh optimiser."""
     data, params, _ = load_from_zip_file(path, device=device)
     if not data or "policy" not in params:
         raise ValueError("the zip lacks the model's attributes or its policy weights")
-    data.get("policy_kwargs", {}).pop("device", None)  # the saved device is not ours
-    model = PPO(policy=data["policy_class"], env=None, device=device, _init_setup_model=False)
-    model.__dict__.update(data)
-    model._setup_model()
-    model.policy.load_state_dict(params["policy"])  # strict: every weight present, none extra
-    if model.use_sde:
-        model.policy.reset_noise()
+    kwargs = dict(data.get("policy_kwargs", {}))
+    kwargs.pop("device", None)  # the saved device is not ours
+    env = DummyVecEnv([lambda: _Spaces(data["observation_space"], data["action_space"])])
+    # the networks come from policy_class and policy_kwargs; the training settings are moot without
+    # an optimiser state, so they stay SB3's defaults
+    model = PPO(data["policy_class"], env, policy_kwargs=kwargs, use_sde=data.get("use_sde", False), device=device,
+                verbose=0)
+    model.policy.load_state_dict(params["policy"])
     return model
 
 
