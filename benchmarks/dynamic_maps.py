@@ -1,11 +1,15 @@
 """POLAMP-RRT and POLAMP-A* on Map2 and Map3 with 0-70 moving cars: SR, TTR and samples vs
-the number of NPCs (the paper's dynamic figure), as a table and a PNG.
+the number of NPCs (the paper's dynamic figure), as a table and a PNG; A*-CMP, the paper's
+strongest baseline, on the same tasks with ``--planners astar-cmp``.
 
     python benchmarks/dynamic_maps.py [--repeats 10] [--wait-repeats 3] [--counts 0,10,...,70]
+    python benchmarks/dynamic_maps.py --planners astar-cmp --time-limit 20
 
 Each ``mapK-dyn-N`` scene holds 10 tasks (2 start-goal pairs x 5 NPC sets). RRT runs every
-task ``--repeats`` times (``--wait-repeats`` with the 2 s wait, not in the paper), A* once.
+task ``--repeats`` times (``--wait-repeats`` with the 2 s wait, not in the paper), the A*s once.
 Results go to benchmarks/results/dynamic_maps.jsonl as they finish: rerun the same command to continue.
+A selection of planners other than the default (the four POLAMP rows) has its own results file,
+figure and BENCHMARKS.md section (``dynamic_maps-<planners>``), as in static_maps.py.
 """
 
 from __future__ import annotations
@@ -14,10 +18,12 @@ from pathlib import Path
 
 from planning import command_flags, fmt, summarise, sweep, sweep_parser
 from report import ROOT, machine_line, shown, write_section
+from static_maps import selection
 
 MAPS = ("map2", "map3")
 PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("rrt+wait", "POLAMP-RRT + 2 s wait"),
-            ("astar+wait", "POLAMP-A* + 2 s wait"))
+            ("astar+wait", "POLAMP-A* + 2 s wait"), ("astar-cmp", "A*-CMP"))
+DEFAULT = ("rrt", "astar", "rrt+wait", "astar+wait")
 
 
 def main() -> None:
@@ -25,17 +31,22 @@ def main() -> None:
     parser.add_argument("--counts", default="0,10,20,30,40,50,60,70")
     parser.add_argument("--wait-repeats", type=int, default=3, help="seeds per task for RRT with the 2 s wait")
     parser.add_argument("--figure", type=Path, default=ROOT / "docs" / "planning" / "dynamic_maps.png")
+    parser.add_argument("--planners", default=",".join(DEFAULT),
+                        help=f"comma-separated, of {', '.join(p for p, _ in PLANNERS)} (default: {','.join(DEFAULT)})")
     args = parser.parse_args()
+    planners, name = selection(parser, args, PLANNERS, DEFAULT, "dynamic_maps")
+    if name != "dynamic_maps" and args.figure == parser.get_default("figure"):
+        args.figure = args.figure.with_name(f"{name}.png")
     counts = [int(c) for c in args.counts.split(",")]
     queries = [{"planner": p, "scene": f"{m}-dyn-{n}", "task": t, "seed": s, "map": m, "npcs": n}
-               for n in counts for m in MAPS for t in range(args.tasks) for p, _ in PLANNERS
+               for n in counts for m in MAPS for t in range(args.tasks) for p, _ in planners
                for s in range({"rrt": args.repeats, "rrt+wait": args.wait_repeats}.get(p, 1))]
     rows, partial = sweep(queries, args)
     lines = ["| map | NPCs | planner | queries | SR | TTR, s | samples | median runtime, s |",
              "|---|---:|---|---:|---:|---:|---:|---:|"]
     curves = {}
     for m in MAPS:
-        for p, label in PLANNERS:
+        for p, label in planners:
             for n in counts:
                 s = summarise([r for r in rows if r["map"] == m and r["npcs"] == n and r["planner"] == p])
                 curves.setdefault((m, label), []).append((n, s))
@@ -45,13 +56,21 @@ def main() -> None:
     table = "\n".join(lines)
     print(table)
     _figure(curves, args.figure)
-    cmd = (f"python benchmarks/dynamic_maps.py --repeats {args.repeats} --wait-repeats {args.wait_repeats} "
+    chosen = "" if name == "dynamic_maps" else f" --planners {','.join(p for p, _ in planners)}"
+    cmd = (f"python benchmarks/dynamic_maps.py{chosen} --repeats {args.repeats} --wait-repeats {args.wait_repeats} "
            f"--counts {args.counts}{command_flags(args)}")
-    write_section(args.out, "dynamic_maps", (
+    if name == "dynamic_maps":
+        runs = f"RRT {args.repeats} seeds per task ({args.wait_repeats} with the wait), A* once"
+    else:
+        runs = ", ".join([f"RRT {args.repeats} seeds per task" for p, _ in planners if p == "rrt"]
+                         + [f"RRT {args.wait_repeats} seeds per task with the wait" for p, _ in planners
+                            if p == "rrt+wait"]
+                         + [f"{label} once" for p, label in planners if p not in ("rrt", "rrt+wait")])
+        runs += "; samples: the states A*-CMP generated (primitive rollouts); every returned plan passed the verifier"
+    write_section(args.out, name, (
         f"## Planning among moving cars (`{cmd}`)\n\n"
-        f"{args.tasks} tasks per point, RRT {args.repeats} seeds per task ({args.wait_repeats} with the wait), "
-        f"A* once; time limit {args.time_limit:g} s; target: SR >= 92 % up to 50 NPCs. Figure: `{shown(args.figure)}`. "
-        f"{machine_line()}.{partial}\n\n{table}\n"))
+        f"{args.tasks} tasks per point, {runs}; time limit {args.time_limit:g} s; target: SR >= 92 % up to 50 NPCs. "
+        f"Figure: `{shown(args.figure)}`. {machine_line()}.{partial}\n\n{table}\n"))
 
 
 def _figure(curves: dict, path: Path) -> None:

@@ -1,11 +1,15 @@
-"""POLAMP-RRT and POLAMP-A* on Map1-3 (20 tasks each): the paper's static table.
+"""POLAMP-RRT and POLAMP-A* on Map1-3 (20 tasks each): the paper's static table; A*-CMP, the
+paper's strongest baseline, on the same tasks with ``--planners astar-cmp``.
 
     python benchmarks/static_maps.py [--repeats 5] [--checkpoint X.zip]
+    python benchmarks/static_maps.py --planners astar-cmp --time-limit 20
 
-RRT runs every task ``--repeats`` times (seeds 0..repeats-1), A* (deterministic) once.
+RRT runs every task ``--repeats`` times (seeds 0..repeats-1), the A*s (deterministic) once.
 Prints SR, TTR, samples and runtime per map and planner plus the median runtime per query,
 and writes the table to BENCHMARKS.md. Results go to benchmarks/results/static_maps.jsonl as
-they finish: rerun the same command to continue an interrupted sweep.
+they finish: rerun the same command to continue an interrupted sweep. A selection of planners
+other than the default (POLAMP-RRT and POLAMP-A*) has its own results file and BENCHMARKS.md
+section (``static_maps-<planners>``), since one results file holds one time limit's rows.
 """
 
 from __future__ import annotations
@@ -16,13 +20,37 @@ from planning import command_flags, fmt, summarise, sweep, sweep_parser
 from report import ROOT, machine_line, write_section
 
 MAPS = ("map1", "map2", "map3")
-PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"))
+PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("astar-cmp", "A*-CMP"))
+DEFAULT = ("rrt", "astar")
+RESULTS = "static_maps.jsonl"
+
+
+def selection(parser, args, table=PLANNERS, default=DEFAULT, benchmark="static_maps"):
+    """The planners ``--planners`` names, as (name, label) in ``table``'s order, and the name of
+    their results file and BENCHMARKS.md section: ``benchmark`` for the ``default`` selection,
+    ``benchmark-<names>`` for another (one results file holds one setting's rows, and a
+    baseline may be swept with its own time limit). Moves ``args.results`` there unless given."""
+    names = [p for p in args.planners.split(",") if p]
+    known = dict(table)
+    unknown = [p for p in names if p not in known]
+    if unknown or not names:
+        parser.error(f"--planners: unknown {', '.join(unknown) or '(none given)'}; choose from {', '.join(known)}")
+    chosen = tuple((p, label) for p, label in table if p in names)
+    picked = tuple(p for p, _ in chosen)
+    name = benchmark if picked == tuple(default) else f"{benchmark}-{'+'.join(picked)}"
+    if args.results == parser.get_default("results"):
+        args.results = args.results.with_name(f"{name}.jsonl")
+    return chosen, name
 
 
 def main() -> None:
-    args = sweep_parser(__doc__, "static_maps.jsonl", repeats=5, tasks=20).parse_args()
+    parser = sweep_parser(__doc__, RESULTS, repeats=5, tasks=20)
+    parser.add_argument("--planners", default=",".join(DEFAULT),
+                        help=f"comma-separated, of {', '.join(p for p, _ in PLANNERS)} (default: {','.join(DEFAULT)})")
+    args = parser.parse_args()
+    planners, name = selection(parser, args)
     queries = [{"planner": p, "scene": m, "task": t, "seed": s}
-               for m in MAPS for t in range(args.tasks) for p, _ in PLANNERS
+               for m in MAPS for t in range(args.tasks) for p, _ in planners
                for s in range(args.repeats if p == "rrt" else 1)]
     rows, partial = sweep(queries, args)
     feasibility = ROOT / "benchmarks" / "results" / "forward_feasibility.json"
@@ -31,7 +59,7 @@ def main() -> None:
              "median runtime, s |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for m in MAPS:
-        for p, label in PLANNERS:
+        for p, label in planners:
             mine = [r for r in rows if r["scene"] == m and r["planner"] == p]
             s = summarise(mine)
             ok = summarise([r for r in mine if feasible.get(f"{m}/{r['task']}", {}).get("feasible")])
@@ -41,12 +69,18 @@ def main() -> None:
                          f"{fmt(s['median_runtime'], '.2f')} |")
     table = "\n".join(lines)
     print(table)
-    cmd = f"python benchmarks/static_maps.py --repeats {args.repeats}{command_flags(args)}"
-    write_section(args.out, "static_maps", (
+    chosen = "" if name == "static_maps" else f" --planners {','.join(p for p, _ in planners)}"
+    cmd = f"python benchmarks/static_maps.py{chosen} --repeats {args.repeats}{command_flags(args)}"
+    seeds = [f"RRT {args.repeats} seeds per task"] if any(p == "rrt" for p, _ in planners) else []
+    once = [label.replace("POLAMP-", "") for p, label in planners if p != "rrt"]
+    runs = ", ".join(seeds + ([f"{' and '.join(once)} once"] if once else []))
+    extra = ("" if name == "static_maps" else
+             " Samples: the states A*-CMP generated (primitive rollouts); every returned plan passed the verifier.")
+    write_section(args.out, name, (
         f"## Planning on the static maps (`{cmd}`)\n\n"
-        f"{args.tasks} tasks per map, RRT {args.repeats} seeds per task, A* once; time limit {args.time_limit:g} s; "
-        f"TTR and samples average the successes, runtimes all queries; targets: SR >= 95 % on every map, median "
-        f"runtime <= 2 s. Forward-feasible: a forward path exists (`benchmarks/forward_feasibility.py`). "
+        f"{args.tasks} tasks per map, {runs}; time limit {args.time_limit:g} s; TTR and samples average the "
+        f"successes, runtimes all queries; targets: SR >= 95 % on every map, median runtime <= 2 s. "
+        f"Forward-feasible: a forward path exists (`benchmarks/forward_feasibility.py`).{extra} "
         f"{machine_line()}.{partial}\n\n{table}\n"))
 
 

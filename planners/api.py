@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import fields
 
 from planners.astar import POLAMPAStar
+from planners.astar_cmp import AStarCMP
 from planners.problem import PlanningError, Problem
 from planners.result import PlanResult
 from planners.rrt import POLAMPRRT
@@ -19,12 +20,14 @@ from planners.search import PolicyLike, Search, SearchSettings, Steer
 WAIT = 2.0  # s: how long the "+wait" forms stand still before a steer, unless told otherwise
 
 # name: (search, settings that name implies). The "+wait" forms may stop and stand among
-# moving cars (``SearchSettings.wait``; not in the paper, whose planners are "rrt" and "astar")
-PLANNERS: dict[str, tuple[type[Search], dict]] = {
+# moving cars (``SearchSettings.wait``; not in the paper, whose planners are "rrt" and "astar").
+# "astar-cmp" is the paper's A*-CMP baseline: it drives its own primitives (no policy, no steer)
+PLANNERS: dict[str, tuple[type[Search] | type[AStarCMP], dict]] = {
     "rrt": (POLAMPRRT, {}),
     "astar": (POLAMPAStar, {}),
     "rrt+wait": (POLAMPRRT, {"wait": WAIT}),
     "astar+wait": (POLAMPAStar, {"wait": WAIT}),
+    "astar-cmp": (AStarCMP, {}),
 }
 
 
@@ -51,9 +54,10 @@ def plan(problem: Problem, planner: str = "rrt", policy: PolicyLike = None, stee
     """Plan ``problem`` with the named planner (a key of ``PLANNERS``).
 
     ``policy`` is a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the shipped
-    static-stage policy); or pass ``steer``, a ready object with RLSteer's interface, instead.
-    ``settings`` are the planner's settings fields (RRTSettings, AStarSettings), e.g. seed,
-    time_limit, max_samples, wait; the "+wait" forms wait ``WAIT`` s unless given ``wait``.
+    static-stage policy); or pass ``steer``, a ready object with RLSteer's interface, instead
+    ("astar-cmp" ignores the policy and refuses a steer).
+    ``settings`` are the planner's settings fields (RRTSettings, AStarSettings, CMPSettings), e.g.
+    seed, time_limit, max_samples, wait; the "+wait" forms wait ``WAIT`` s unless given ``wait``.
     """
     checked = settings_for(planner, **settings)
     search = PLANNERS[planner][0]

@@ -3,7 +3,7 @@
     polamp video [--out episode.mp4] [--seed 0] [--scene NAME] [--steps 300]
     polamp train [--run runs/polamp] [--stages empty,static,dynamic] ...
     polamp evaluate [--checkpoint X.zip] [--tasks fragment0-val,...] [--json out.json]
-    polamp plan [--map map2] [--npcs 20] [--task 0] [--planner rrt|astar|rrt+wait|astar+wait] [--out plan]
+    polamp plan [--map map2] [--npcs 20] [--task 0] [--planner rrt|astar|rrt+wait|astar+wait|astar-cmp] [--out plan]
 """
 
 from __future__ import annotations
@@ -222,7 +222,8 @@ def main(argv: list[str] | None = None) -> int:
                       help="the map's static tasks, no moving cars (map1-3)")
     plan.add_argument("--task", type=int, default=0, help="task index in the scene")
     plan.add_argument("--planner", default="rrt",
-                      help="rrt or astar (the paper's), rrt+wait or astar+wait (may stand 2 s among moving cars)")
+                      help="rrt or astar (the paper's), rrt+wait or astar+wait (may stand 2 s among moving cars), "
+                           "astar-cmp (the paper's A*-CMP baseline: no policy; give it --max-samples 100000)")
     plan.add_argument("--wait", type=float, default=None,
                       help="among moving cars, let the planner stop and stand this many seconds before a steer "
                            "(default: 0 for rrt and astar, the paper's planners; 2 for the +wait forms)")
