@@ -64,6 +64,12 @@ class Problem:
         # (steps + 1, n_npcs, 3): contiguous per step, as the steer reads it
         self.npc_centers = np.ascontiguousarray(traffic.centers_until(self.horizon_steps).transpose(1, 0, 2))
         self.traffic = traffic
+        lim = self.limits
+        for state, what in ((self.start, "start"), (self.goal, "goal")):
+            if not (lim.v_min <= state[3] <= lim.v_max and abs(state[4]) <= lim.gamma_max):
+                raise PlanningError(f"the {what}'s speed and steering {state[3:].tolist()} lie outside the car's "
+                                    f"limits: v in [{lim.v_min:g}, {lim.v_max:g}] m/s, "
+                                    f"|gamma| <= {lim.gamma_max:.4f} rad")
         for state, what in ((self.start, "start"), (self.goal, "goal")):
             problem = self.pose_problem(state)
             if problem:

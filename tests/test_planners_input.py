@@ -203,3 +203,39 @@ def test_plan_refuses_a_bad_setting_before_loading_anything(tmp_path, capsys):
     assert "max_samples must be a whole number >= 0, got -5" in capsys.readouterr().err
     assert main(["plan", "--planner", "dijkstra", "--out", str(tmp_path / "p")]) == 2
     assert "unknown planner 'dijkstra'" in capsys.readouterr().err
+
+
+def test_a_start_beyond_the_car_limits_is_refused_not_clipped():
+    import scenarios
+
+    scene = scenarios.load("map1")
+    task = scene.tasks[0]
+    fast = task.start.copy()
+    fast[3] = 50.0
+    with pytest.raises(PlanningError, match="outside the car's limits"):
+        Problem(scene, fast, task.goal)
+    steered = task.goal.copy()
+    steered[4] = 1.0
+    with pytest.raises(PlanningError, match="outside the car's limits"):
+        Problem(scene, task.start, steered)
+
+
+def test_a_policy_with_other_than_two_actions_is_refused():
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from planners.steer import PolicyNet
+    from polamp_env import config as env_config
+
+    observation_space, _ = env_config.spaces(env_config.default_config())
+
+    class ThreeActions(gym.Env):
+        def __init__(self):
+            self.observation_space = observation_space
+            self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+
+    model = PPO("MlpPolicy", DummyVecEnv([ThreeActions]), device="cpu", policy_kwargs={"net_arch": [8]})
+    problem = Problem.from_scene("map1", 0)
+    with pytest.raises(PlanningError, match="3 actions"):
+        RLSteer(PolicyNet(model), problem)
