@@ -18,7 +18,7 @@ from pathlib import Path
 
 from planning import command_flags, fmt, summarise, sweep, sweep_parser
 from report import ROOT, machine_line, shown, write_section
-from static_maps import selection
+from static_maps import cmp_note, selection
 
 MAPS = ("map2", "map3")
 PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("rrt+wait", "POLAMP-RRT + 2 s wait"),
@@ -56,21 +56,21 @@ def main() -> None:
     table = "\n".join(lines)
     print(table)
     _figure(curves, args.figure)
-    chosen = "" if name == "dynamic_maps" else f" --planners {','.join(p for p, _ in planners)}"
-    cmd = (f"python benchmarks/dynamic_maps.py{chosen} --repeats {args.repeats} --wait-repeats {args.wait_repeats} "
-           f"--counts {args.counts}{command_flags(args)}")
+    picked = [p for p, _ in planners]
+    chosen = "" if name == "dynamic_maps" else f" --planners {','.join(picked)}"
+    repeats = (f" --repeats {args.repeats}" if "rrt" in picked else "") + \
+        (f" --wait-repeats {args.wait_repeats}" if "rrt+wait" in picked else "")
+    cmd = f"python benchmarks/dynamic_maps.py{chosen}{repeats} --counts {args.counts}{command_flags(args)}"
     if name == "dynamic_maps":
         runs = f"RRT {args.repeats} seeds per task ({args.wait_repeats} with the wait), A* once"
     else:
-        runs = ", ".join([f"RRT {args.repeats} seeds per task" for p, _ in planners if p == "rrt"]
-                         + [f"RRT {args.wait_repeats} seeds per task with the wait" for p, _ in planners
-                            if p == "rrt+wait"]
+        runs = ", ".join([f"RRT {args.repeats} seeds per task"] * ("rrt" in picked)
+                         + [f"RRT {args.wait_repeats} seeds per task with the wait"] * ("rrt+wait" in picked)
                          + [f"{label} once" for p, label in planners if p not in ("rrt", "rrt+wait")])
-        runs += "; samples: the states A*-CMP generated (primitive rollouts); every returned plan passed the verifier"
     write_section(args.out, name, (
         f"## Planning among moving cars (`{cmd}`)\n\n"
-        f"{args.tasks} tasks per point, {runs}; time limit {args.time_limit:g} s; target: SR >= 92 % up to 50 NPCs. "
-        f"Figure: `{shown(args.figure)}`. {machine_line()}.{partial}\n\n{table}\n"))
+        f"{args.tasks} tasks per point, {runs}; time limit {args.time_limit:g} s; target: SR >= 92 % up to 50 NPCs."
+        f"{cmp_note(rows)} Figure: `{shown(args.figure)}`. {machine_line()}.{partial}\n\n{table}\n"))
 
 
 def _figure(curves: dict, path: Path) -> None:

@@ -43,6 +43,18 @@ def selection(parser, args, table=PLANNERS, default=DEFAULT, benchmark="static_m
     return chosen, name
 
 
+def cmp_note(rows: list[dict]) -> str:
+    """A caption's sentence on A*-CMP's rows (none without them): what its samples count, and
+    how often the verifier rejected a path before the returned one."""
+    mine = [r for r in rows if r["planner"] == "astar-cmp" and r["success"]]
+    if not any(r["planner"] == "astar-cmp" for r in rows):
+        return ""
+    rejected = sum("failed verification" in r["message"] for r in mine)
+    return (f" A*-CMP's samples are the states it generated (its primitive rollouts); it returns a plan only once "
+            f"the verifier passes it (in {rejected} of its {len(mine)} successes an earlier path was rejected, a box "
+            f"or car met between stamps, and pruned, and the search went on).")
+
+
 def main() -> None:
     parser = sweep_parser(__doc__, RESULTS, repeats=5, tasks=20)
     parser.add_argument("--planners", default=",".join(DEFAULT),
@@ -69,13 +81,14 @@ def main() -> None:
                          f"{fmt(s['median_runtime'], '.2f')} |")
     table = "\n".join(lines)
     print(table)
-    chosen = "" if name == "static_maps" else f" --planners {','.join(p for p, _ in planners)}"
-    cmd = f"python benchmarks/static_maps.py{chosen} --repeats {args.repeats}{command_flags(args)}"
-    seeds = [f"RRT {args.repeats} seeds per task"] if any(p == "rrt" for p, _ in planners) else []
+    picked = [p for p, _ in planners]
+    chosen = "" if name == "static_maps" else f" --planners {','.join(picked)}"
+    repeats = f" --repeats {args.repeats}" if "rrt" in picked else ""
+    cmd = f"python benchmarks/static_maps.py{chosen}{repeats}{command_flags(args)}"
+    seeds = [f"RRT {args.repeats} seeds per task"] if "rrt" in picked else []
     once = [label.replace("POLAMP-", "") for p, label in planners if p != "rrt"]
     runs = ", ".join(seeds + ([f"{' and '.join(once)} once"] if once else []))
-    extra = ("" if name == "static_maps" else
-             " Samples: the states A*-CMP generated (primitive rollouts); every returned plan passed the verifier.")
+    extra = cmp_note(rows)
     write_section(args.out, name, (
         f"## Planning on the static maps (`{cmd}`)\n\n"
         f"{args.tasks} tasks per map, {runs}; time limit {args.time_limit:g} s; TTR and samples average the "

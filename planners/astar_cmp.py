@@ -733,7 +733,8 @@ class AStarCMP:
         common = dict(planner=self.name, samples=lattice.samples, rollouts=lattice.rollouts,
                       runtime=time.perf_counter() - lattice._started, tree=lattice.edges())
         if traj is not None:
-            rejected = f"; {len(lattice.rejected)} earlier paths failed verification" if lattice.rejected else ""
+            n = len(lattice.rejected)
+            rejected = f"; {n} earlier path{'s' if n > 1 else ''} failed verification" if n else ""
             return PlanResult(success=True, trajectory=traj, time_to_reach=float(traj[-1, 0]),
                               message=f"{why} ({lattice.expansions} expansions{rejected})", verification=[], **common)
         return PlanResult(success=False, trajectory=np.zeros((0, 8)), time_to_reach=None, message=why, **common)

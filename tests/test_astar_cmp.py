@@ -271,3 +271,21 @@ def test_settings_are_checked_when_made():
     with pytest.raises(PlanningError, match="^horizon must be"):
         CMPSettings(horizon=-1)
     assert CMPSettings().n_steering == 7 and CMPSettings().accelerations == (-5.0, 0.0, 5.0)
+
+
+def test_a_path_the_verifier_rejects_is_pruned_not_returned():
+    """The search plans blind to a box (on the open map) while the verifier checks the map with
+    it: every path through the box is rejected and its first faulty edge pruned with its
+    subtree, until a path around the box passes."""
+    from planners.astar_cmp import _Lattice
+
+    start, goal = [5.0, 15.0, 0.0], [50.0, 15.0, 0.0]
+    walled = Problem(Scene("walled", (60.0, 30.0), boxes=(Box(25.0, 15.0, 0.0, 4.0, 4.0),)), start, goal)
+    blind = Problem(OPEN, start, goal)
+    lattice = _Lattice(blind, CMPSettings(time_limit=30), blind.start, 0, blind.goal, (0.5, math.pi / 18))
+    lattice._verify = lambda traj: verify_trajectory(traj, walled)
+    traj, why = lattice.run()
+    assert traj is not None, why
+    assert verify_trajectory(traj, walled).ok
+    assert lattice.rejected and all("static box 0" in r for r in lattice.rejected)
+    assert not lattice.alive[:lattice.size].all()
