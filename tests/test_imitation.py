@@ -31,7 +31,8 @@ def crossing_scene() -> Scene:
 
 def test_expert_demonstration_replays_to_the_goal_in_the_pymunk_env():
     scene = crossing_scene()
-    demos = expert_demos([scene], {}, progress=False)
+    # a long budget: on a cold numba cache the expert's first search also compiles its kernels (~15 s)
+    demos = expert_demos([scene], {}, time_limit=120.0, progress=False)
     assert demos.tasks[0]["solved"] and demos.tasks[0]["reached"]
     assert demos.obs.shape == (len(demos.actions), 49) and np.all(np.abs(demos.actions) <= 1.0)
     env = gym.make("polamp-parking-v0", config={"scene": scene, "task_index": 0})
