@@ -222,5 +222,3 @@ def verify_record(record: dict, tolerance: tuple[float, float] = (0.5, math.pi /
     return verify(traj, tuple(record["scene"]["size"]), np.asarray(record["scene"]["boxes"]).reshape(-1, 5), npcs,
                   np.asarray(record["goal"]), car, limits, np.asarray(record["start"]), tolerance)
 
-
-Car, Limits = CarShape, VehicleLimits  # older names, kept until planners/astar_cmp.py moves to CarShape / VehicleLimits
