@@ -408,13 +408,7 @@ def _heading_field(packed, p, width, height, goal, cell, n_heading, radius, step
             ok = True
             nx_, ny_, nth = x, y, th
             for frac in (0.5, 1.0):  # drive the arc backwards: where it would have come from
-                s = -step * frac
-                if kappa == 0.0:
-                    px, py, pth = x + s * math.cos(th), y + s * math.sin(th), th
-                else:
-                    pth = th + kappa * s
-                    px = x + (math.sin(pth) - math.sin(th)) / kappa
-                    py = y - (math.cos(pth) - math.cos(th)) / kappa
+                px, py, pth = core.arc_pose(x, y, th, kappa, -step * frac)
                 pose[0], pose[1], pose[2] = px, py, pth
                 core.car_rect(pose, p, car)
                 if core.hits_static(car, packed, 0):

@@ -126,13 +126,7 @@ def arc_free(x, y, th, kappa, length, packed, p, out):
     car = np.empty(core.RECT)
     state = np.zeros(5)
     for k in range(1, n + 1):
-        s = length * k / n
-        if abs(kappa) < 1e-12:
-            nx, ny, nth = x + s * math.cos(th), y + s * math.sin(th), th
-        else:
-            nth = th + kappa * s
-            nx = x + (math.sin(nth) - math.sin(th)) / kappa
-            ny = y - (math.cos(nth) - math.cos(th)) / kappa
+        nx, ny, nth = core.arc_pose(x, y, th, kappa, length * k / n)
         state[0], state[1], state[2] = nx, ny, nth
         core.car_rect(state, p, car)
         if core.hits_static(car, packed, 0):

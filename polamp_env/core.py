@@ -76,6 +76,16 @@ def step_into(state, a, omega, p, out, wanted):
 
 
 @numba.njit(cache=True)
+def arc_pose(x, y, th, kappa, s):
+    """The pose (x, y, theta) after ``s`` m (negative: backwards) on the circle of curvature
+    ``kappa`` (1/m, + to the left; 0 is a straight line) from (x, y, th)."""
+    if abs(kappa) < 1e-12:
+        return x + s * math.cos(th), y + s * math.sin(th), th
+    nth = th + kappa * s
+    return x + (math.sin(nth) - math.sin(th)) / kappa, y - (math.cos(nth) - math.cos(th)) / kappa, nth
+
+
+@numba.njit(cache=True)
 def rollout_into(states, controls, first_step, period, p):
     """Fill ``states[1:]`` ``(T, n, 5)`` from ``states[0]`` (the state after ``first_step`` steps).
 
