@@ -74,10 +74,18 @@ def empty_tasks(name: str, n: int, seed: int, max_bearing: float = math.pi / 4) 
 TRAFFIC_WEIGHT = 10
 
 
+# the "planner queries" validation set: what POLAMP-RRT and POLAMP-A* asked of RL-Steer on
+# windows of Map2 and Map3 (unseen in training); its training twin comes from Map1 and the fragments
+QUERY_VALIDATION = [f"map{m}-window{k}-queries-val" for m in (2, 3) for k in range(6)]
+QUERY_TRAINING = ["map1-queries-train"] + [f"fragment{k}-queries-train" for k in range(N_FRAGMENTS)]
+
+
 def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi / 4) -> Stage:
     """The curriculum's stages: empty maps, the static fragments, the fragments with one NPC;
-    and "traffic", the one-NPC stage with half its episodes among 1-11 moving cars (the
-    dynamic maps' generator), validated on the same one-NPC sets as "dynamic"."""
+    "traffic", the one-NPC stage with half its episodes among 1-11 moving cars (the dynamic
+    maps' generator); and "queries", the traffic stage with a quarter of its episodes drawn
+    from the planners' logged queries. The moving-car stages are validated on the same one-NPC
+    sets and also report the traffic and planner-query validation sets."""
     frags = range(N_FRAGMENTS)
     if name == "empty":
         # the paper's "empty environment": no walls either, so the car can learn its turning circles
@@ -87,15 +95,18 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
                      [empty_tasks("empty-val", 500, 2026, goal_bearing)], 0.95, {"border": False})
     if name == "static":
         return Stage("static", [f"fragment{k}-train" for k in frags], [f"fragment{k}-val" for k in frags], 0.90)
+    one_npc = [f"fragment{k}-dyn-train" for k in frags]
+    validation = [f"fragment{k}-dyn-val" for k in frags]
+    report = {"traffic": [f"fragment{k}-traffic-val" for k in frags], "queries": QUERY_VALIDATION}
+    traffic = [f"fragment{k}-traffic-train" for k in frags] * TRAFFIC_WEIGHT
     if name == "dynamic":
-        return Stage("dynamic", [f"fragment{k}-dyn-train" for k in frags], [f"fragment{k}-dyn-val" for k in frags],
-                     0.85)
+        return Stage("dynamic", one_npc, validation, 0.85, report=report)
     if name == "traffic":
-        traffic = [f"fragment{k}-traffic-train" for k in frags] * TRAFFIC_WEIGHT
-        return Stage("traffic", traffic + [f"fragment{k}-dyn-train" for k in frags],
-                     [f"fragment{k}-dyn-val" for k in frags], 0.85,
-                     report={"traffic": [f"fragment{k}-traffic-val" for k in frags]})
-    raise ValueError(f"unknown stage {name!r}: use empty, static, dynamic or traffic")
+        return Stage("traffic", traffic + one_npc, validation, 0.85, report=report)
+    if name == "queries":
+        # 3000 query tasks beside the traffic stage's 9600 weighted draws: a quarter of the episodes
+        return Stage("queries", traffic + one_npc + QUERY_TRAINING, validation, 0.85, report=report)
+    raise ValueError(f"unknown stage {name!r}: use empty, static, dynamic, traffic or queries")
 
 
 @dataclass
@@ -132,6 +143,10 @@ class TrainSettings:
     # the policy it starts from (a behaviour-cloned actor on a critic trained for another policy
     # collapsed to 0 % within 0.5M steps of PPO: docs/training/levers.md)
     critic_warmup: int = 0
+    # each stage starts its tolerance schedule at the step with this distance (m; None: the first,
+    # 1.0 m). A policy that already reaches 0.3 m (the static stage's) loses that precision while
+    # a stage trains at 1.0 m and never passes the gate to tighten (docs/training/levers.md)
+    start_tolerance: float | None = None
 
 
 def actor_parameters(model: PPO) -> list:
@@ -222,6 +237,7 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
     names = list(settings.stages) if settings.curriculum else [settings.stages[-1]]
     for name in names:
         stage(name, 1)  # an unknown name fails now, not hours into the run
+    start_index(TOLERANCES, settings.start_tolerance)
     if state_path.exists():
         state = json.loads(state_path.read_text())
         log(f"resuming {run} at stage {names[state['stage']] if state['stage'] < len(names) else 'done'}, "
@@ -231,7 +247,7 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
                  "stages": [], "settings": {k: v for k, v in vars(settings).items()}}
     # what defines the run's tasks and env stays as the run began: a resume may leave it out
     saved, defaults = state["settings"], TrainSettings()
-    for key in ("goal_bearing", "extra"):
+    for key in ("goal_bearing", "extra", "start_tolerance"):
         if key in saved and saved[key] != getattr(settings, key):
             if getattr(settings, key) != getattr(defaults, key):
                 raise ValueError(f"{run} was started with {key} = {saved[key]!r}; this call asks for "
@@ -239,6 +255,9 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
             settings = dataclasses.replace(settings, **{key: saved[key]})
     # the run keeps the tolerance schedule it started with, even if TOLERANCES changes later
     tolerances = [tuple(t) for t in state.setdefault("tolerances", [list(t) for t in TOLERANCES])]
+    first = start_index(tolerances, settings.start_tolerance)
+    if not state["history"] and state["timesteps"] == 0:
+        state["tolerance"] = first
     model = None
     while state["stage"] < len(names):
         current = stage(names[state["stage"]], settings.n_empty_tasks, settings.goal_bearing)
@@ -321,10 +340,22 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
                 _save(model, state, run)
                 return state
             state["stage"] += 1
-            state["tolerance"] = 0
+            state["tolerance"] = first
             state["stage_start"] = state["timesteps"]
         _save(model, state, run)
     return state
+
+
+def start_index(tolerances, distance: float | None) -> int:
+    """The schedule step whose distance is ``distance`` (m); 0 for None."""
+    if distance is None:
+        return 0
+    distances = [t[0] for t in tolerances]
+    for i, d in enumerate(distances):
+        if math.isclose(d, distance):
+            return i
+    raise ValueError(f"start tolerance {distance!r} m is not a step of the schedule; its steps are "
+                     f"{', '.join(f'{d:g}' for d in distances)} m")
 
 
 def _mean(buffer, key: str):

@@ -42,7 +42,7 @@ def _train(args: argparse.Namespace) -> int:
                              extra=json.loads(args.env_config), gamma=args.gamma, ent_coef=args.ent_coef,
                              normalize_reward=args.normalize_reward, goal_bearing=math.radians(args.goal_bearing),
                              init_from=None if args.init_from is None else str(args.init_from),
-                             critic_warmup=args.critic_warmup)
+                             critic_warmup=args.critic_warmup, start_tolerance=args.start_tolerance)
     state = train(args.run, settings)
     print(json.dumps(state["stages"], indent=2))
     return 0
@@ -170,6 +170,9 @@ def main(argv: list[str] | None = None) -> int:
                        help="start a new run from this checkpoint (its observation may be a prefix of the run's)")
     train.add_argument("--critic-warmup", type=int, default=0,
                        help="steps at the start of a new run that train only the critic (after --init-from)")
+    train.add_argument("--start-tolerance", type=float, default=None,
+                       help="start each stage's tolerance schedule at this distance, m (1, 0.6, 0.45 or 0.3; "
+                            "default: 1)")
     train.add_argument("--goal-bearing", type=float, default=45.0,
                        help="empty stage: goals within this many degrees of the start heading (180: all around)")
     train.add_argument("--env-config", default="{}",

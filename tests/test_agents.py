@@ -95,3 +95,37 @@ def test_init_from_a_shorter_observation_keeps_the_policy():
     with torch.no_grad():
         np.testing.assert_allclose(model.policy.predict_values(torch.as_tensor(obs)).numpy(),
                                    source.policy.predict_values(torch.as_tensor(obs[:, :49])).numpy(), atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["static", "dynamic", "traffic", "queries"])
+def test_every_stage_names_shipped_task_sets(name):
+    """A stage that names a missing set would fail hours into a run: each one is shipped."""
+    import scenarios
+    from agents.train import stage
+
+    current = stage(name)
+    names = set(current.train) | set(current.validation) | {s for sets in current.report.values() for s in sets}
+    missing = sorted(set(names) - set(scenarios.available()))
+    assert not missing, missing
+    if name == "queries":  # the query tasks are a quarter of its draws, Map2 / Map3 only in validation
+        queries = [s for s in current.train if "queries" in s]
+        assert len(queries) == 13 and not any(s.startswith(("map2", "map3")) for s in current.train)
+
+
+def test_start_tolerance_starts_the_schedule_there(tmp_path):
+    """--start-tolerance 0.3: the first validation is at 0.3 m, with the last step's learning
+    rate; a value not in the schedule, or a resume asking for another one, is refused."""
+    from agents.train import TOLERANCES
+
+    settings = TrainSettings(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512,
+                             stages=("empty",), n_empty_tasks=200, start_tolerance=0.3)
+    state = train(tmp_path / "run", settings, log=lambda *a: None)
+    first = state["history"][0]
+    assert first["tolerance"] == 0.3 and first["learning_rate"] == settings.final_learning_rate
+    assert first["success"] == first["success_paper_tolerance"]
+    with pytest.raises(ValueError, match="not a step of the schedule; its steps are 1, 0.6, 0.45, 0.3 m"):
+        train(tmp_path / "other", TrainSettings(start_tolerance=0.5), log=lambda *a: None)
+    assert not (tmp_path / "other" / "state.json").exists()
+    with pytest.raises(ValueError, match="start_tolerance = 0.3"):
+        train(tmp_path / "run", TrainSettings(**{**vars(settings), "start_tolerance": TOLERANCES[0][0]}),
+              log=lambda *a: None)
