@@ -24,7 +24,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from planners import PLANNERS, PlanningError, Problem, env_config_for, plan, policy_net, settings_for
+from planners import PLANNERS, PlanningError, Problem, env_config_for, plan, policy_net, settings_for, uses_policy
 from report import BENCHMARKS_MD, ROOT
 
 DEFAULT_TIME_LIMIT = 60.0
@@ -145,7 +145,8 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
                 if where not in problems:
                     problems.clear()  # one scene's tables at a time
                     problems[where] = Problem.from_scene(q["scene"], q["task"], config=env_config_for(policy))
-                result = plan(problems[where], q["planner"], policy, seed=q["seed"], time_limit=time_limit,
+                mine = policy if uses_policy(q["planner"]) else None  # the classical baselines refuse one
+                result = plan(problems[where], q["planner"], mine, seed=q["seed"], time_limit=time_limit,
                               **given[q["planner"]])
                 metrics = result.metrics()
                 row = {**q, "planner_name": metrics.pop("planner"), **metrics, **made}

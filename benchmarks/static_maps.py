@@ -1,10 +1,11 @@
 """POLAMP-RRT and POLAMP-A* on Map1-3 (20 tasks each): the paper's static table; A*-CMP, the
-paper's strongest baseline, on the same tasks with ``--planners astar-cmp``.
+paper's strongest baseline, on the same tasks with ``--planners astar-cmp``; its RRT-ES and
+RRT-DWA baselines with ``--planners rrt-es,rrt-dwa``.
 
     python benchmarks/static_maps.py [--repeats 5] [--checkpoint X.zip]
     python benchmarks/static_maps.py --planners astar-cmp --time-limit 20
 
-RRT runs every task ``--repeats`` times (seeds 0..repeats-1), the A*s (deterministic) once.
+The RRTs run every task ``--repeats`` times (seeds 0..repeats-1), the A*s (deterministic) once.
 Prints SR, TTR, samples and runtime per map and planner plus the median runtime per query,
 and writes the table to BENCHMARKS.md. Results go to benchmarks/results/static_maps.jsonl as
 they finish: rerun the same command to continue an interrupted sweep. A selection of planners
@@ -20,7 +21,9 @@ from planning import command_flags, fmt, summarise, sweep, sweep_parser
 from report import ROOT, machine_line, write_section
 
 MAPS = ("map1", "map2", "map3")
-PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("astar-cmp", "A*-CMP"))
+PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("astar-cmp", "A*-CMP"), ("rrt-es", "RRT-ES"),
+            ("rrt-dwa", "RRT-DWA"))
+SEEDED = ("rrt", "rrt-es", "rrt-dwa")  # randomised: --repeats seeds per task (the others once)
 DEFAULT = ("rrt", "astar")
 RESULTS = "static_maps.jsonl"
 
@@ -63,7 +66,7 @@ def main() -> None:
     planners, name = selection(parser, args)
     queries = [{"planner": p, "scene": m, "task": t, "seed": s}
                for m in MAPS for t in range(args.tasks) for p, _ in planners
-               for s in range(args.repeats if p == "rrt" else 1)]
+               for s in range(args.repeats if p in SEEDED else 1)]
     rows, partial = sweep(queries, args)
     feasibility = ROOT / "benchmarks" / "results" / "forward_feasibility.json"
     feasible = json.loads(feasibility.read_text()) if feasibility.exists() else {}
@@ -83,10 +86,11 @@ def main() -> None:
     print(table)
     picked = [p for p, _ in planners]
     chosen = "" if name == "static_maps" else f" --planners {','.join(picked)}"
-    repeats = f" --repeats {args.repeats}" if "rrt" in picked else ""
+    seeded = [label for p, label in planners if p in SEEDED]
+    repeats = f" --repeats {args.repeats}" if seeded else ""
     cmd = f"python benchmarks/static_maps.py{chosen}{repeats}{command_flags(args)}"
-    seeds = [f"RRT {args.repeats} seeds per task"] if "rrt" in picked else []
-    once = [label.replace("POLAMP-", "") for p, label in planners if p != "rrt"]
+    seeds = [f"{' and '.join(seeded).replace('POLAMP-', '')} {args.repeats} seeds per task"] if seeded else []
+    once = [label.replace("POLAMP-", "") for p, label in planners if p not in SEEDED]
     runs = ", ".join(seeds + ([f"{' and '.join(once)} once"] if once else []))
     extra = cmp_note(rows)
     write_section(args.out, name, (

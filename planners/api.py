@@ -15,19 +15,24 @@ from planners.astar_cmp import AStarCMP
 from planners.problem import PlanningError, Problem
 from planners.result import PlanResult
 from planners.rrt import POLAMPRRT
+from planners.rrt_baselines import RRTDWA, RRTES
 from planners.search import PolicyLike, Search, SearchSettings, Steer
 
 WAIT = 2.0  # s: how long the "+wait" forms stand still before a steer, unless told otherwise
 
 # name: (search, settings that name implies). The "+wait" forms may stop and stand among
 # moving cars (``SearchSettings.wait``; not in the paper, whose planners are "rrt" and "astar").
-# "astar-cmp" is the paper's A*-CMP baseline: it drives its own primitives (no policy, no steer)
+# "astar-cmp" is the paper's A*-CMP baseline: it drives its own primitives (no policy, no steer);
+# "rrt-es" and "rrt-dwa" are its RRT-ES and RRT-DWA: POLAMP-RRT with a classical controller as
+# its steer (they refuse a policy and a steer)
 PLANNERS: dict[str, tuple[type[Search] | type[AStarCMP], dict]] = {
     "rrt": (POLAMPRRT, {}),
     "astar": (POLAMPAStar, {}),
     "rrt+wait": (POLAMPRRT, {"wait": WAIT}),
     "astar+wait": (POLAMPAStar, {"wait": WAIT}),
     "astar-cmp": (AStarCMP, {}),
+    "rrt-es": (RRTES, {}),
+    "rrt-dwa": (RRTDWA, {}),
 }
 
 
@@ -49,15 +54,24 @@ def settings_for(planner: str, **settings) -> SearchSettings:
     return made
 
 
+def uses_policy(planner: str) -> bool:
+    """Whether the named planner steers with a policy: a caller that loads one for every
+    planner (the CLI, the sweeps) hands it only to these (the baselines with their own
+    controllers refuse one; A*-CMP ignores it)."""
+    return bool(getattr(PLANNERS[planner][0], "takes_policy", True)) if planner in PLANNERS else True
+
+
 def plan(problem: Problem, planner: str = "rrt", policy: PolicyLike = None, steer: Steer | None = None,
          **settings) -> PlanResult:
     """Plan ``problem`` with the named planner (a key of ``PLANNERS``).
 
     ``policy`` is a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the shipped
     static-stage policy); or pass ``steer``, a ready object with RLSteer's interface, instead
-    ("astar-cmp" ignores the policy and refuses a steer).
-    ``settings`` are the planner's settings fields (RRTSettings, AStarSettings, CMPSettings), e.g.
-    seed, time_limit, max_samples, wait; the "+wait" forms wait ``WAIT`` s unless given ``wait``.
+    ("astar-cmp" ignores the policy and refuses a steer; "rrt-es" and "rrt-dwa" refuse both: see
+    ``uses_policy``).
+    ``settings`` are the planner's settings fields (RRTSettings, AStarSettings, CMPSettings,
+    ESSettings, DWASettings), e.g. seed, time_limit, max_samples, wait; the "+wait" forms wait
+    ``WAIT`` s unless given ``wait``.
     """
     checked = settings_for(planner, **settings)
     search = PLANNERS[planner][0]

@@ -45,6 +45,7 @@ import numba
 import numpy as np
 from tqdm.auto import tqdm
 
+from planners.controllers import admissible, cars_near
 from planners.problem import PlanningError, Problem
 from planners.result import PlanResult
 from planners.search import (
@@ -154,10 +155,7 @@ def _control(state, prim, goal, tol, p, u):
         if tol[2] >= 0.0:  # the target's speed counts: slow down to it at the goal
             wanted = min(wanted, math.sqrt(goal[3] ** 2 + 2.0 * _BRAKE * max(-along, 0.0)))
         accel = (wanted - v) / dt
-    target = min(max(target, -p[core.GAMMA_MAX]), p[core.GAMMA_MAX])
-    u[1] = min(max((target - g) / dt, -p[core.OMEGA_MAX]), p[core.OMEGA_MAX])
-    a = min(max(accel, -p[core.A_MAX]), p[core.A_MAX])
-    u[0] = min(max(a, (p[core.V_MIN] - v) / dt), (p[core.V_MAX] - v) / dt)
+    admissible(state, accel, target, p, u)
 
 
 @numba.njit(cache=True)
@@ -181,13 +179,8 @@ def _roll(start, first_step, prim, goal, tol, packed, p, p_npc, table, npc_speed
     # an NPC's close in by at most (1.1 v_max + npc_speed) dt a step
     core.car_rect(cur, p, car)
     around = reach + (1.1 * max(p[core.V_MAX], -p[core.V_MIN]) + npc_speed) * p[core.DT] * n
-    poses = table[min(first_step, last)]
     nearby = np.empty(n_npcs, dtype=np.int64)
-    n_near = 0
-    for j in range(n_npcs):
-        if (poses[j, 0] - car[0]) ** 2 + (poses[j, 1] - car[1]) ** 2 < around * around:
-            nearby[n_near] = j
-            n_near += 1
+    n_near = cars_near(table[min(first_step, last)], car[0], car[1], around, nearby)
     if record:
         states[0] = cur
     outcome, k = RAN, 0
@@ -455,10 +448,7 @@ class _Lattice:
         self.p_npc[core.HALF_WIDTH] += settings.margin
         self.dt = problem.dt
         self.moving = len(problem.npcs) > 0
-        table = problem.npc_centers
-        # the fastest any NPC's body centre moves (m/s), for the rollouts' broad phase
-        self.npc_speed = (float(np.hypot(*np.diff(table[:, :, :2], axis=0).transpose(2, 0, 1)).max()) / self.dt
-                          if self.moving and len(table) > 1 else 0.0)
+        self.npc_speed = problem.npc_speed  # for the rollouts' broad phase
         g_max = problem.limits.gamma_max
         steering = np.linspace(-g_max, g_max, settings.n_steering) if settings.n_steering > 1 else np.zeros(1)
         g_step = 2 * g_max / (settings.n_steering - 1) if settings.n_steering > 1 else 0.0

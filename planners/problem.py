@@ -8,6 +8,7 @@ observation layout, and the NPCs' body-centre poses at every step of the plannin
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -108,6 +109,15 @@ class Problem:
         inside the map and off every static box (checked every quarter metre)."""
         return bool(arc_free(float(state[0]), float(state[1]), float(state[2]), float(curvature), float(length),
                              self.packed, self.params, np.zeros(3)))
+
+    @functools.cached_property
+    def npc_speed(self) -> float:
+        """The fastest any NPC's body centre moves (m/s) over the horizon: how far a car can
+        come in a given time, for a broad phase (0 without moving cars)."""
+        table = self.npc_centers
+        if not len(self.npcs) or len(table) < 2:
+            return 0.0
+        return float(np.hypot(*np.diff(table[:, :, :2], axis=0).transpose(2, 0, 1)).max()) / self.dt
 
     def npc_poses_at_steps(self, steps: np.ndarray) -> np.ndarray:
         """Body-centre poses ``(n_npcs, len(steps), 3)`` of every NPC at the given step indices."""

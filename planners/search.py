@@ -254,6 +254,7 @@ class Search(ABC):
 
     name = "search"
     settings_type: ClassVar[type[SearchSettings]] = SearchSettings
+    takes_policy: ClassVar[bool] = True  # False: it builds its own steer (``make_steer``) without one
 
     def __init__(self, problem: Problem, policy: PolicyLike = None, settings: SearchSettings | None = None, *,
                  steer: Steer | None = None) -> None:
@@ -261,12 +262,13 @@ class Search(ABC):
         if not isinstance(settings, self.settings_type):
             raise PlanningError(f"{self.name} takes {self.settings_type.__name__}, got {type(settings).__name__}")
         settings.check()
+        self.problem, self.settings = problem, settings
         if steer is None:
-            steer = RLSteer(policy_net(policy), problem, settings.tolerance, settings.steer_steps)
+            steer = self.make_steer(policy)
         elif policy is not None:
             raise PlanningError("give a policy or a steer, not both")
         check_steer(steer)
-        self.problem, self.settings, self.steer = problem, settings, steer
+        self.steer = steer
         self._rollouts_before = steer.rollouts  # a shared steer has counted other searches' rollouts
         self.rng = np.random.default_rng(settings.seed)
         self.tree = Tree(problem.start)
@@ -278,6 +280,12 @@ class Search(ABC):
         self.found: tuple[list[Segment], np.ndarray, list[str]] | None = None
         self._started = time.perf_counter()
         self._bar = tqdm(desc=self.name, unit="sample", disable=not settings.progress, leave=False)
+
+    def make_steer(self, policy: PolicyLike) -> Steer:
+        """The search's own steer when it is given none: RL-Steer with ``policy`` (a baseline
+        with a classical controller builds that instead)."""
+        s = self.settings
+        return RLSteer(policy_net(policy), self.problem, s.tolerance, s.steer_steps)
 
     # ------------------------------------------------------------ shared steps
     def out_of_time(self) -> bool:

@@ -5,6 +5,12 @@ Planning calls the steer thousands of times, a few candidates at a time, so one 
 a whole batch in compiled code: the observation, collision and car kernels are the batched
 env's own (so a rollout here is exactly an episode of the env, started at a later time), and
 the policy's MLP runs inside the same loop from weights copied out of the SB3 checkpoint.
+
+The one rollout loop, ``_rollout_batch``, serves every steer: it asks its controller for the
+step's controls by an integer kind (``planners.controllers``: the policy, a stop-and-stand hold,
+the baselines' ExpStab and DWA laws with their parameter array), then drives, checks collisions
+and tests the target the same way for all of them (``ControllerSteer``, the base of ``RLSteer``,
+``ExpStabSteer`` and ``DWASteer``).
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import numba
 import numpy as np
 from numba.typed import List
 
+from planners import controllers
 from planners.problem import PlanningError, Problem
 from polamp_env import core
 from polamp_env.config import FEATURES
@@ -92,9 +99,13 @@ def _forward(x, weights, biases, activations, out):
 
 
 @numba.njit(cache=True)
-def _steer_batch(starts, first_steps, targets, max_steps, n_inputs, weights, biases, activations, packed,
-                 npc_centers, p, spec, tolerance, states, controls, lengths, outcomes):
-    """Roll every candidate out; ``states[i, :lengths[i] + 1]`` and ``controls[i, :lengths[i]]``."""
+def _rollout_batch(kind, params, starts, first_steps, targets, max_steps, n_inputs, weights, biases, activations,
+                   packed, npc_centers, p, spec, tolerance, states, controls, lengths, outcomes):
+    """Roll every candidate out under controller ``kind`` (``planners.controllers``: the policy,
+    a hold, or a classical law with its ``params``); ``states[i, :lengths[i] + 1]`` and
+    ``controls[i, :lengths[i]]``. After every step the car is checked against the boxes, the
+    border and every NPC at its pose of that step, then (except for a hold, which "reaches"
+    the end of its ``max_steps``) against the target within ``tolerance``."""
     n_npcs = npc_centers.shape[1]
     last_step = npc_centers.shape[0] - 1
     obs32 = np.empty(n_inputs, dtype=np.float32)
@@ -110,18 +121,21 @@ def _steer_batch(starts, first_steps, targets, max_steps, n_inputs, weights, bia
         states[i, 0] = state
         control[0], control[1] = 0.0, 0.0
         heading0 = state[2]
-        outcomes[i], lengths[i] = TIMEOUT, max_steps
+        outcomes[i], lengths[i] = REACHED if kind == controllers.HOLD else TIMEOUT, max_steps
         for k in range(max_steps):
             now = first_steps[i] + k
             if now + 1 > last_step:
                 outcomes[i], lengths[i] = HORIZON, k
                 break
-            core.observe(state, targets[i], heading0, control, packed, 0, npc_centers, now, n_npcs, p, spec, obs32,
-                         last, k == 0)
-            for m in range(n_inputs):
-                obs[m] = obs32[m]
-            _forward(obs, weights, biases, activations, action)
-            control[0], control[1] = action[0] * p[core.A_MAX], action[1] * p[core.OMEGA_MAX]
+            if kind == controllers.POLICY:
+                core.observe(state, targets[i], heading0, control, packed, 0, npc_centers, now, n_npcs, p, spec,
+                             obs32, last, k == 0)
+                for m in range(n_inputs):
+                    obs[m] = obs32[m]
+                _forward(obs, weights, biases, activations, action)
+                control[0], control[1] = action[0] * p[core.A_MAX], action[1] * p[core.OMEGA_MAX]
+            else:
+                controllers.control(kind, params, state, targets[i], tolerance, now, packed, npc_centers, p, control)
             hit = core.drive(state, control[:1], control[1:], p, packed, 0, npc_centers[now + 1], n_npcs, new,
                              wanted, car)
             state = new[0].copy()
@@ -130,37 +144,8 @@ def _steer_batch(starts, first_steps, targets, max_steps, n_inputs, weights, bia
             if hit:
                 outcomes[i], lengths[i] = COLLISION, k + 1
                 break
-            if core.goal_reached(state, targets[i], tolerance):
+            if kind != controllers.HOLD and core.goal_reached(state, targets[i], tolerance):
                 outcomes[i], lengths[i] = REACHED, k + 1
-                break
-
-
-@numba.njit(cache=True)
-def _hold_batch(starts, first_steps, n_steps, packed, npc_centers, p, states, controls, lengths, outcomes):
-    """Brake as hard as allowed, steering held, and stand still for the rest of ``n_steps``."""
-    last_step = npc_centers.shape[0] - 1
-    n_npcs = npc_centers.shape[1]
-    car = np.empty(core.RECT)
-    new, wanted = np.empty((1, 5)), np.empty((1, 2))
-    a, w = np.array([-p[core.A_MAX]]), np.zeros(1)
-    for i in range(starts.shape[0]):
-        state = starts[i].copy()
-        states[i, 0] = state
-        outcomes[i], lengths[i] = REACHED, n_steps
-        for k in range(n_steps):
-            now = first_steps[i] + k
-            if now + 1 > last_step:
-                outcomes[i], lengths[i] = HORIZON, k
-                break
-            # brake towards zero speed (forwards or backwards) without overshooting
-            a_max, dt = p[core.A_MAX], p[core.DT]
-            a[0] = -min(a_max, state[3] / dt) if state[3] >= 0.0 else min(a_max, -state[3] / dt)
-            hit = core.drive(state, a, w, p, packed, 0, npc_centers[now + 1], n_npcs, new, wanted, car)
-            state = new[0].copy()
-            states[i, k + 1] = state
-            controls[i, k, 0], controls[i, k, 1] = a[0], 0.0
-            if hit:
-                outcomes[i], lengths[i] = COLLISION, k + 1
                 break
 
 
@@ -187,13 +172,77 @@ class Segment:
         return self.states[-1]
 
 
-class RLSteer:
-    """Steer batches of (start state, start step, target) with ``policy`` on ``problem``'s map.
+class ControllerSteer:
+    """Steer batches of (start state, start step, target) on ``problem``'s map with controller
+    ``kind`` of ``planners.controllers`` and its ``params``: the base of RL-Steer and of the
+    baselines' classical steers, which all run the one rollout loop ``_rollout_batch``.
 
     A rollout succeeds when the car comes within ``tolerance`` (m, rad) of the target with no
     collision (static boxes, the border, every NPC at its pose of that step), and fails on a
     collision, after ``max_steps`` steps, or at the end of the NPC horizon.
     """
+
+    def __init__(self, problem: Problem, tolerance: tuple[float, float], max_steps: int | None, kind: int,
+                 params: np.ndarray) -> None:
+        if not (tolerance[0] > 0 and tolerance[1] > 0):
+            raise PlanningError(f"steer tolerance must be positive, got {tolerance}")
+        self.problem, self.kind = problem, kind
+        self.params = np.ascontiguousarray(params, dtype=np.float64)
+        self.tolerance = np.array(tolerance, dtype=np.float64)
+        self.max_steps = int(max_steps if max_steps is not None else problem.env_config["max_steps"])
+        self.rollouts = 0  # how many candidates were steered, for the planners' statistics
+
+    def _net(self) -> tuple:
+        """The policy's input size and layers for the loop (a classical controller has none)."""
+        return _no_net()
+
+    def steer(self, starts: np.ndarray, first_steps: np.ndarray, targets: np.ndarray,
+              tolerance: tuple[float, float] | None = None, max_steps: int | None = None) -> list[Segment]:
+        """One batch: ``starts`` and ``targets`` (n, 5), ``first_steps`` (n,) ints; ``tolerance``
+        and ``max_steps`` override the steer's own for this batch."""
+        tol = self.tolerance if tolerance is None else np.array(tolerance, dtype=np.float64)
+        tol = np.array([tol[0], tol[1], -1.0])  # position and heading; any speed
+        limit = self.max_steps if max_steps is None else int(max_steps)
+        segments = self._roll(self.kind, self._net(), starts, first_steps, targets, limit, tol)
+        self.rollouts += len(segments)
+        return segments
+
+    def hold(self, starts: np.ndarray, first_steps: np.ndarray, seconds: float) -> list[Segment]:
+        """Stop and wait ``seconds`` from each start (braking, then standing), checked against the
+        moving cars like a steer; "reached" means nothing hit the car."""
+        steps = max(int(round(seconds / self.problem.dt)), 1)
+        return self._roll(controllers.HOLD, _no_net(), starts, first_steps, starts, steps, np.zeros(3))
+
+    def _roll(self, kind: int, net: tuple, starts, first_steps, targets, limit: int, tol: np.ndarray) -> list[Segment]:
+        starts = np.ascontiguousarray(starts, dtype=np.float64).reshape(-1, 5)
+        targets = np.ascontiguousarray(targets, dtype=np.float64).reshape(-1, 5)
+        first_steps = np.asarray(first_steps, dtype=np.int64).reshape(-1)
+        n = len(starts)
+        if n == 0:
+            return []
+        pr = self.problem
+        states = np.empty((n, limit + 1, 5))
+        controls = np.empty((n, limit, 2))
+        lengths = np.empty(n, dtype=np.int64)
+        outcomes = np.empty(n, dtype=np.int64)
+        _rollout_batch(kind, self.params, starts, first_steps, targets, limit, *net, pr.packed, pr.npc_centers,
+                       pr.params, pr.obs_spec, tol, states, controls, lengths, outcomes)
+        return [Segment(states[i, :lengths[i] + 1].copy(), controls[i, :lengths[i]].copy(), int(first_steps[i]),
+                        OUTCOMES[outcomes[i]]) for i in range(n)]
+
+
+_NO_NET: list[tuple] = []
+
+
+def _no_net() -> tuple:
+    """A policy-less loop's (input size, layers): one dummy layer, for numba's types."""
+    if not _NO_NET:
+        _NO_NET.append((0, List([np.zeros((1, 1))]), List([np.zeros(1)]), np.zeros(1, dtype=np.int64)))
+    return _NO_NET[0]
+
+
+class RLSteer(ControllerSteer):
+    """RL-Steer: the rollouts driven by the learned ``policy`` (its MLP inside the loop)."""
 
     def __init__(self, policy: PolicyNet, problem: Problem, tolerance: tuple[float, float] = (0.5, math.pi / 18),
                  max_steps: int | None = None) -> None:
@@ -208,51 +257,39 @@ class RLSteer:
             hint = (" (its speed feature goes below 0: it was trained with reverse on; plan with "
                     "config={'reverse': True})") if reverse else ""
             raise PlanningError(f"the policy's observation bounds differ from the env's{hint}")
-        if not (tolerance[0] > 0 and tolerance[1] > 0):
-            raise PlanningError(f"steer tolerance must be positive, got {tolerance}")
-        self.policy, self.problem = policy, problem
-        self.tolerance = np.array(tolerance, dtype=np.float64)
-        self.max_steps = int(max_steps if max_steps is not None else problem.env_config["max_steps"])
-        self.rollouts = 0  # how many candidates were steered, for the planners' statistics
+        super().__init__(problem, tolerance, max_steps, controllers.POLICY, np.zeros(0))
+        self.policy = policy
 
-    def steer(self, starts: np.ndarray, first_steps: np.ndarray, targets: np.ndarray,
-              tolerance: tuple[float, float] | None = None, max_steps: int | None = None) -> list[Segment]:
-        """One batch: ``starts`` and ``targets`` (n, 5), ``first_steps`` (n,) ints; ``tolerance``
-        and ``max_steps`` override the steer's own for this batch."""
-        starts = np.ascontiguousarray(starts, dtype=np.float64).reshape(-1, 5)
-        targets = np.ascontiguousarray(targets, dtype=np.float64).reshape(-1, 5)
-        first_steps = np.asarray(first_steps, dtype=np.int64).reshape(-1)
-        n = len(starts)
-        if n == 0:
-            return []
-        pr = self.problem
-        limit = self.max_steps if max_steps is None else int(max_steps)
-        tol = self.tolerance if tolerance is None else np.array(tolerance, dtype=np.float64)
-        tol = np.array([tol[0], tol[1], -1.0])  # position and heading; any speed
-        states = np.empty((n, limit + 1, 5))
-        controls = np.empty((n, limit, 2))
-        lengths = np.empty(n, dtype=np.int64)
-        outcomes = np.empty(n, dtype=np.int64)
-        _steer_batch(starts, first_steps, targets, limit, self.policy.n_inputs, self.policy.weights, self.policy.biases,
-                     self.policy.activations, pr.packed, pr.npc_centers, pr.params, pr.obs_spec, tol, states, controls,
-                     lengths, outcomes)
-        self.rollouts += n
-        return self._segments(states, controls, lengths, outcomes, first_steps)
+    def _net(self) -> tuple:
+        net = self.policy
+        return net.n_inputs, net.weights, net.biases, net.activations
 
-    def hold(self, starts: np.ndarray, first_steps: np.ndarray, seconds: float) -> list[Segment]:
-        """Stop and wait ``seconds`` from each start (no policy: braking, then standing), checked
-        against the moving cars like a steer; "reached" means nothing hit the car."""
-        starts = np.ascontiguousarray(starts, dtype=np.float64).reshape(-1, 5)
-        first_steps = np.asarray(first_steps, dtype=np.int64).reshape(-1)
-        pr = self.problem
-        n, steps = len(starts), max(int(round(seconds / pr.dt)), 1)
-        states, controls = np.empty((n, steps + 1, 5)), np.empty((n, steps, 2))
-        lengths, outcomes = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-        _hold_batch(starts, first_steps, steps, pr.packed, pr.npc_centers, pr.params, states, controls, lengths,
-                    outcomes)
-        return self._segments(states, controls, lengths, outcomes, first_steps)
 
-    @staticmethod
-    def _segments(states, controls, lengths, outcomes, first_steps) -> list[Segment]:
-        return [Segment(states[i, :lengths[i] + 1].copy(), controls[i, :lengths[i]].copy(), int(first_steps[i]),
-                        OUTCOMES[outcomes[i]]) for i in range(len(states))]
+class ExpStabSteer(ControllerSteer):
+    """Steer with Astolfi's exponential stabilisation (``controllers.exp_stab``), blind to every
+    obstacle: its rollouts are checked for collisions exactly like RL-Steer's. ``gains``:
+    (k_rho 1/s, k_alpha 1/s, k_beta 1/s)."""
+
+    def __init__(self, problem: Problem, gains: tuple[float, float, float],
+                 tolerance: tuple[float, float] = (0.5, math.pi / 18), max_steps: int | None = None) -> None:
+        super().__init__(problem, tolerance, max_steps, controllers.EXP_STAB, np.array(gains, dtype=np.float64))
+
+
+class DWASteer(ControllerSteer):
+    """Steer with the Dynamic Window Approach (``controllers.dwa``): every step, ``n_steering``
+    steering angles times ``accelerations`` (m/s^2) driven ``horizon`` s against the boxes and
+    the moving cars' known poses, ``margin`` m of clearance wanted, scored with ``weights``
+    (heading, clearance, speed, progress). DWA does not aim at the target's orientation, so
+    its default tolerance takes any heading (success on position only)."""
+
+    def __init__(self, problem: Problem, horizon: float, n_steering: int, accelerations: tuple[float, ...],
+                 margin: float, weights: tuple[float, float, float, float],
+                 tolerance: tuple[float, float] = (0.5, math.pi), max_steps: int | None = None) -> None:
+        head = np.zeros(controllers.DWA_FIELDS)
+        head[controllers.DWA_STEPS] = max(int(round(horizon / problem.dt)), 1)
+        head[controllers.DWA_MARGIN] = margin
+        head[controllers.DWA_W_HEADING:controllers.DWA_W_PROGRESS + 1] = weights
+        head[controllers.DWA_NPC_SPEED] = problem.npc_speed
+        head[controllers.DWA_N_STEERING], head[controllers.DWA_N_ACCEL] = n_steering, len(accelerations)
+        super().__init__(problem, tolerance, max_steps, controllers.DWA,
+                         np.concatenate([head, np.asarray(accelerations, dtype=np.float64)]))

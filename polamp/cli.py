@@ -3,7 +3,8 @@
     polamp video [--out episode.mp4] [--seed 0] [--scene NAME] [--steps 300]
     polamp train [--run runs/polamp] [--stages empty,static,dynamic] ...
     polamp evaluate [--checkpoint X.zip] [--tasks fragment0-val,...] [--json out.json]
-    polamp plan [--map map2] [--npcs 20] [--task 0] [--planner rrt|astar|rrt+wait|astar+wait|astar-cmp] [--out plan]
+    polamp plan [--map map2] [--npcs 20] [--task 0] [--planner rrt|astar|rrt+wait|astar+wait|astar-cmp|rrt-es|rrt-dwa]
+                [--out plan]
 """
 
 from __future__ import annotations
@@ -99,16 +100,23 @@ def _ship(args: argparse.Namespace) -> int:
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from planners import PlanningError, Problem, env_config_for, plan, policy_net, settings_for
+    from planners import PlanningError, Problem, env_config_for, plan, policy_net, settings_for, uses_policy
 
     scene = args.map if args.npcs is None else f"{args.map}-dyn-{args.npcs}"
-    settings = dict(seed=args.seed, time_limit=args.time_limit, max_samples=args.max_samples, progress=True)
+    settings = dict(seed=args.seed, time_limit=args.time_limit, progress=True)
+    if args.max_samples is not None:
+        settings["max_samples"] = args.max_samples
     if args.wait is not None:
         settings["wait"] = args.wait
     try:  # everything that can be refused is, before the (long) search
         settings_for(args.planner, **settings)
-        policy = policy_net(args.checkpoint)
-        problem = Problem.from_scene(scene, args.task, config=env_config_for(policy))
+        if uses_policy(args.planner):
+            policy = policy_net(args.checkpoint)
+            problem = Problem.from_scene(scene, args.task, config=env_config_for(policy))
+        elif args.checkpoint is not None:
+            raise PlanningError(f"{args.planner} steers with its own controller; it takes no --checkpoint")
+        else:
+            policy, problem = None, Problem.from_scene(scene, args.task)
         _output_folder(args.out)
     except (PlanningError, KeyError) as exc:
         print(f"polamp plan: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
@@ -226,7 +234,8 @@ def main(argv: list[str] | None = None) -> int:
     plan.add_argument("--task", type=int, default=0, help="task index in the scene")
     plan.add_argument("--planner", default="rrt",
                       help="rrt or astar (the paper's), rrt+wait or astar+wait (may stand 2 s among moving cars), "
-                           "astar-cmp (the paper's A*-CMP baseline: no policy; give it --max-samples 100000)")
+                           "astar-cmp (the paper's A*-CMP baseline: no policy), rrt-es and rrt-dwa (its RRT-ES and "
+                           "RRT-DWA baselines: RRT with a classical steer, no policy)")
     plan.add_argument("--wait", type=float, default=None,
                       help="among moving cars, let the planner stop and stand this many seconds before a steer "
                            "(default: 0 for rrt and astar, the paper's planners; 2 for the +wait forms)")
@@ -234,7 +243,8 @@ def main(argv: list[str] | None = None) -> int:
     plan.add_argument("--checkpoint", type=Path, default=None,
                       help="SB3 .zip (default: the shipped static-stage policy, polamp_ppo_static.zip)")
     plan.add_argument("--time-limit", type=float, default=60.0, help="seconds of search")
-    plan.add_argument("--max-samples", type=int, default=1500, help="N_max")
+    plan.add_argument("--max-samples", type=int, default=None,
+                      help="N_max (default: the planner's own: 1500 for rrt, 3000 for rrt-es, 100000 for astar-cmp)")
     plan.add_argument("--out", type=Path, default=Path("plan"), help="output folder")
     plan.set_defaults(handler=_plan)
     args = parser.parse_args(argv)

@@ -78,7 +78,8 @@ def test_the_messages_say_the_rule(net, problem):
 def test_plan_names_the_planners(net, problem):
     from planners import PLANNERS, plan
 
-    assert list(PLANNERS) == ["rrt", "astar", "rrt+wait", "astar+wait", "astar-cmp"]
+    assert list(PLANNERS)[:5] == ["rrt", "astar", "rrt+wait", "astar+wait", "astar-cmp"]  # the baselines follow
+    assert {"rrt-es", "rrt-dwa"} <= set(PLANNERS)
     with pytest.raises(PlanningError, match=r"unknown planner 'rrt-star'; the planners are rrt, astar, rrt\+wait, "
                                             r"astar\+wait, astar-cmp"):
         plan(problem, "rrt-star", net)
