@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -109,7 +110,7 @@ def _plan(args: argparse.Namespace) -> int:
     if args.wait is not None:
         settings["wait"] = args.wait
     try:  # everything that can be refused is, before the (long) search
-        settings_for(args.planner, **settings)
+        tolerance = getattr(settings_for(args.planner, **settings), "tolerance", (0.5, math.pi / 18))
         if uses_policy(args.planner):
             policy = policy_net(args.checkpoint)
             problem = Problem.from_scene(scene, args.task, config=env_config_for(policy))
@@ -129,7 +130,7 @@ def _plan(args: argparse.Namespace) -> int:
     result.to_json(problem, args.out / "plan.json")
     written.append(args.out / "plan.json")
     if result.success:
-        summary = replay(problem, result, args.out / "plan.mp4")
+        summary = replay(problem, result, args.out / "plan.mp4", tolerance=tolerance)
         written.append(args.out / "plan.mp4")
         print(f"replayed in polamp-parking-v0: success {summary['is_success']}, collision {summary['is_collision']}, "
               f"largest state difference {summary['largest_state_difference']:.2g}")

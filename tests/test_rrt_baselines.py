@@ -206,6 +206,10 @@ def test_the_heading_counts_for_es_but_not_for_dwa():
     check_plan(problem, es, (0.5, math.pi / 18))
     check_plan(problem, dwa, POSITION_ONLY)
     assert abs(wrap(es.trajectory[-1, 3] - math.pi / 2)) <= math.pi / 18
+    from planners.show import replay
+
+    summary = replay(problem, dwa, tolerance=POSITION_ONLY)  # in the pymunk env, with the plan's own tolerance
+    assert summary["is_success"] and not summary["is_collision"]
 
 
 # ------------------------------------------------------------- settings and bad input
