@@ -48,6 +48,9 @@ setup(
         "test": ["pytest>=7", "nbclient>=0.9", "nbformat>=5.9", "ipykernel>=6.20", "ruff>=0.17,<0.18"],
         "notebooks": ["jupyter>=1.0", "ipykernel>=6.20"],
         "ray": ["ray[tune]>=2.9"],
+        # the SST* and RRTX-Dubins baselines: 1.7.0 is the wheel whose bindings have control.SST (2.0.x
+        # binds SST without a constructor) and geometric.RRTXstatic (absent from 2.0.x); Linux wheels only
+        "ompl": ["ompl==1.7.0"],
     },
     entry_points={"console_scripts": ["polamp = polamp.cli:main"]},
     classifiers=["Programming Language :: Python :: 3", "Topic :: Scientific/Engineering :: Artificial Intelligence"],

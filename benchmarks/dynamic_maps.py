@@ -1,7 +1,8 @@
 """POLAMP-RRT and POLAMP-A* on Map2 and Map3 with 0-70 moving cars: SR, TTR and samples vs
 the number of NPCs (the paper's dynamic figure), as a table and a PNG; A*-CMP, the paper's
-strongest baseline, on the same tasks with ``--planners astar-cmp``; its RRT-ES and RRT-DWA
-baselines with ``--planners rrt-es,rrt-dwa`` (``--repeats`` seeds per task, as RRT).
+strongest baseline, on the same tasks with ``--planners astar-cmp``; its RRT-ES, RRT-DWA, SST*
+and RRTX-Dubins baselines with ``--planners rrt-es,rrt-dwa,sst,rrtx-dubins`` (``--repeats`` seeds
+per task, as RRT; SST* and RRTX-Dubins need the ``ompl`` extra).
 
     python benchmarks/dynamic_maps.py [--repeats 10] [--wait-repeats 3] [--counts 0,10,...,70]
     python benchmarks/dynamic_maps.py --planners astar-cmp --time-limit 20
@@ -24,8 +25,9 @@ from static_maps import cmp_note, selection
 MAPS = ("map2", "map3")
 PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("rrt+wait", "POLAMP-RRT + 2 s wait"),
             ("astar+wait", "POLAMP-A* + 2 s wait"), ("astar-cmp", "A*-CMP"), ("rrt-es", "RRT-ES"),
-            ("rrt-dwa", "RRT-DWA"))
+            ("rrt-dwa", "RRT-DWA"), ("sst", "SST*"), ("rrtx-dubins", "RRTX-Dubins"))
 DEFAULT = ("rrt", "astar", "rrt+wait", "astar+wait")
+BASELINES = ("rrt-es", "rrt-dwa", "sst", "rrtx-dubins")  # randomised: --repeats seeds per task, as RRT
 
 
 def main() -> None:
@@ -42,8 +44,8 @@ def main() -> None:
     counts = [int(c) for c in args.counts.split(",")]
     queries = [{"planner": p, "scene": f"{m}-dyn-{n}", "task": t, "seed": s, "map": m, "npcs": n}
                for n in counts for m in MAPS for t in range(args.tasks) for p, _ in planners
-               for s in range({"rrt": args.repeats, "rrt+wait": args.wait_repeats, "rrt-es": args.repeats,
-                               "rrt-dwa": args.repeats}.get(p, 1))]
+               for s in range({"rrt": args.repeats, "rrt+wait": args.wait_repeats,
+                               **dict.fromkeys(BASELINES, args.repeats)}.get(p, 1))]
     rows, partial = sweep(queries, args)
     lines = ["| map | NPCs | planner | queries | SR | TTR, s | samples | median runtime, s |",
              "|---|---:|---|---:|---:|---:|---:|---:|"]
@@ -61,7 +63,7 @@ def main() -> None:
     _figure(curves, args.figure)
     picked = [p for p, _ in planners]
     chosen = "" if name == "dynamic_maps" else f" --planners {','.join(picked)}"
-    repeats = (f" --repeats {args.repeats}" if {"rrt", "rrt-es", "rrt-dwa"} & set(picked) else "") + \
+    repeats = (f" --repeats {args.repeats}" if {"rrt", *BASELINES} & set(picked) else "") + \
         (f" --wait-repeats {args.wait_repeats}" if "rrt+wait" in picked else "")
     cmd = f"python benchmarks/dynamic_maps.py{chosen}{repeats} --counts {args.counts}{command_flags(args)}"
     if name == "dynamic_maps":
@@ -69,10 +71,9 @@ def main() -> None:
     else:
         runs = ", ".join([f"RRT {args.repeats} seeds per task"] * ("rrt" in picked)
                          + [f"RRT {args.wait_repeats} seeds per task with the wait"] * ("rrt+wait" in picked)
-                         + [f"{label} {args.repeats} seeds per task" for p, label in planners
-                            if p in ("rrt-es", "rrt-dwa")]
+                         + [f"{label} {args.repeats} seeds per task" for p, label in planners if p in BASELINES]
                          + [f"{label} once" for p, label in planners
-                            if p not in ("rrt", "rrt+wait", "rrt-es", "rrt-dwa")])
+                            if p not in ("rrt", "rrt+wait", *BASELINES)])
     write_section(args.out, name, (
         f"## Planning among moving cars (`{cmd}`)\n\n"
         f"{args.tasks} tasks per point, {runs}; time limit {args.time_limit:g} s; target: SR >= 92 % up to 50 NPCs."

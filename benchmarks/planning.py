@@ -226,12 +226,13 @@ def command_flags(args: argparse.Namespace) -> str:
 
 def summarise(rows: list[dict]) -> dict:
     ok = [r for r in rows if r["success"]]
+    counted = [r["samples"] for r in ok if r["samples"] is not None]  # RRTX-Dubins reports none (as in the paper)
     runtimes = [r["runtime_s"] for r in rows]
     return {
         "queries": len(rows),
         "sr": 100.0 * len(ok) / len(rows) if rows else None,
         "ttr": statistics.mean(r["time_to_reach_s"] for r in ok) if ok else None,
-        "samples": statistics.mean(r["samples"] for r in ok) if ok else None,
+        "samples": statistics.mean(counted) if counted else None,
         "runtime": statistics.mean(runtimes) if rows else None,
         "median_runtime": statistics.median(runtimes) if rows else None,
     }

@@ -1,6 +1,7 @@
 """POLAMP-RRT and POLAMP-A* on Map1-3 (20 tasks each): the paper's static table; A*-CMP, the
-paper's strongest baseline, on the same tasks with ``--planners astar-cmp``; its RRT-ES and
-RRT-DWA baselines with ``--planners rrt-es,rrt-dwa``.
+paper's strongest baseline, on the same tasks with ``--planners astar-cmp``; its RRT-ES, RRT-DWA,
+SST* and RRTX-Dubins baselines with ``--planners rrt-es,rrt-dwa,sst,rrtx-dubins`` (the last two
+need the ``ompl`` extra).
 
     python benchmarks/static_maps.py [--repeats 5] [--checkpoint X.zip]
     python benchmarks/static_maps.py --planners astar-cmp --time-limit 20
@@ -22,8 +23,8 @@ from report import ROOT, machine_line, write_section
 
 MAPS = ("map1", "map2", "map3")
 PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("astar-cmp", "A*-CMP"), ("rrt-es", "RRT-ES"),
-            ("rrt-dwa", "RRT-DWA"))
-SEEDED = ("rrt", "rrt-es", "rrt-dwa")  # randomised: --repeats seeds per task (the others once)
+            ("rrt-dwa", "RRT-DWA"), ("sst", "SST*"), ("rrtx-dubins", "RRTX-Dubins"))
+SEEDED = ("rrt", "rrt-es", "rrt-dwa", "sst", "rrtx-dubins")  # randomised: --repeats seeds per task (the others once)
 DEFAULT = ("rrt", "astar")
 RESULTS = "static_maps.jsonl"
 

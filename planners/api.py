@@ -12,11 +12,14 @@ from dataclasses import fields
 
 from planners.astar import POLAMPAStar
 from planners.astar_cmp import AStarCMP
+from planners.ompl_support import OMPLPlanner
 from planners.problem import PlanningError, Problem
 from planners.result import PlanResult
 from planners.rrt import POLAMPRRT
 from planners.rrt_baselines import RRTDWA, RRTES
+from planners.rrtx_dubins import RRTXDubins
 from planners.search import PolicyLike, Search, SearchSettings, Steer
+from planners.sst import SST
 
 WAIT = 2.0  # s: how long the "+wait" forms stand still before a steer, unless told otherwise
 
@@ -24,8 +27,9 @@ WAIT = 2.0  # s: how long the "+wait" forms stand still before a steer, unless t
 # moving cars (``SearchSettings.wait``; not in the paper, whose planners are "rrt" and "astar").
 # "astar-cmp" is the paper's A*-CMP baseline: it drives its own primitives (no policy, no steer);
 # "rrt-es" and "rrt-dwa" are its RRT-ES and RRT-DWA: POLAMP-RRT with a classical controller as
-# its steer (they refuse a policy and a steer)
-PLANNERS: dict[str, tuple[type[Search] | type[AStarCMP], dict]] = {
+# its steer (they refuse a policy and a steer); "sst" and "rrtx-dubins" are its SST* and
+# RRTX-Dubins, OMPL's planners with the car model (they too refuse a policy; OMPL is the "ompl" extra)
+PLANNERS: dict[str, tuple[type[Search] | type[AStarCMP] | type[OMPLPlanner], dict]] = {
     "rrt": (POLAMPRRT, {}),
     "astar": (POLAMPAStar, {}),
     "rrt+wait": (POLAMPRRT, {"wait": WAIT}),
@@ -33,6 +37,8 @@ PLANNERS: dict[str, tuple[type[Search] | type[AStarCMP], dict]] = {
     "astar-cmp": (AStarCMP, {}),
     "rrt-es": (RRTES, {}),
     "rrt-dwa": (RRTDWA, {}),
+    "sst": (SST, {}),
+    "rrtx-dubins": (RRTXDubins, {}),
 }
 
 

@@ -32,13 +32,14 @@ def stitch(segments: list[Segment], dt: float) -> np.ndarray:
 @dataclass
 class PlanResult:
     """One query's outcome. ``samples`` counts the states the planner generated (RRT: random
-    samples; A*: primitive end states); ``rollouts`` counts the candidates RL-Steer drove."""
+    samples; A*: primitive end states), None where the paper reports none (RRTX-Dubins);
+    ``rollouts`` counts the candidates RL-Steer drove."""
 
     planner: str
     success: bool
     trajectory: np.ndarray
     time_to_reach: float | None
-    samples: int
+    samples: int | None
     rollouts: int
     runtime: float
     message: str = ""

@@ -47,8 +47,9 @@ def plot_plan(problem: Problem, result: PlanResult, path: str | Path, npc_horizo
     ax.set_aspect("equal")
     m = result.metrics()
     ttr = "-" if m["time_to_reach_s"] is None else f"{m['time_to_reach_s']:.1f} s"
+    samples = "-" if m["samples"] is None else m["samples"]  # RRTX-Dubins reports none
     ax.set_title(f"{problem.scene.name}, {len(problem.npcs)} NPCs, {m['planner']}: "
-                 f"{'success' if m['success'] else 'no plan'}, TTR {ttr}, {m['samples']} samples, "
+                 f"{'success' if m['success'] else 'no plan'}, TTR {ttr}, {samples} samples, "
                  f"{m['runtime_s']:.2f} s", fontsize=9)
     fig.tight_layout()
     path = Path(path)

@@ -3,8 +3,8 @@
     polamp video [--out episode.mp4] [--seed 0] [--scene NAME] [--steps 300]
     polamp train [--run runs/polamp] [--stages empty,static,dynamic] ...
     polamp evaluate [--checkpoint X.zip] [--tasks fragment0-val,...] [--json out.json]
-    polamp plan [--map map2] [--npcs 20] [--task 0] [--planner rrt|astar|rrt+wait|astar+wait|astar-cmp|rrt-es|rrt-dwa]
-                [--out plan]
+    polamp plan [--map map2] [--npcs 20] [--task 0]
+                [--planner rrt|astar|rrt+wait|astar+wait|astar-cmp|rrt-es|rrt-dwa|sst|rrtx-dubins] [--out plan]
 """
 
 from __future__ import annotations
@@ -236,7 +236,8 @@ def main(argv: list[str] | None = None) -> int:
     plan.add_argument("--planner", default="rrt",
                       help="rrt or astar (the paper's), rrt+wait or astar+wait (may stand 2 s among moving cars), "
                            "astar-cmp (the paper's A*-CMP baseline: no policy), rrt-es and rrt-dwa (its RRT-ES and "
-                           "RRT-DWA baselines: RRT with a classical steer, no policy)")
+                           "RRT-DWA baselines: RRT with a classical steer, no policy), sst and rrtx-dubins (its SST* "
+                           "and RRTX-Dubins baselines on OMPL: pip install \"polamp[ompl]\"; no policy)")
     plan.add_argument("--wait", type=float, default=None,
                       help="among moving cars, let the planner stop and stand this many seconds before a steer "
                            "(default: 0 for rrt and astar, the paper's planners; 2 for the +wait forms)")
@@ -245,7 +246,8 @@ def main(argv: list[str] | None = None) -> int:
                       help="SB3 .zip (default: the shipped static-stage policy, polamp_ppo_static.zip)")
     plan.add_argument("--time-limit", type=float, default=60.0, help="seconds of search")
     plan.add_argument("--max-samples", type=int, default=None,
-                      help="N_max (default: the planner's own: 1500 for rrt, 3000 for rrt-es, 100000 for astar-cmp)")
+                      help="N_max (default: the planner's own: 1500 for rrt, 3000 for rrt-es and sst, 100000 for "
+                           "astar-cmp; rrtx-dubins has none)")
     plan.add_argument("--out", type=Path, default=Path("plan"), help="output folder")
     plan.set_defaults(handler=_plan)
     args = parser.parse_args(argv)
