@@ -11,6 +11,10 @@ batched numba twin (``polamp_env.batched``); ``polamp_env.sb3.PolampVecEnv`` han
 
 from gymnasium.envs.registration import register, registry
 
+from polamp_env.kernel_cache import use_kernel_cache
+
+use_kernel_cache()  # before any kernel is compiled: see polamp_env/kernel_cache.py
+
 ENV_ID = "polamp-parking-v0"
 
 if ENV_ID not in registry:  # a second import (or a reload) must not register it twice
