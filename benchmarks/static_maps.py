@@ -40,11 +40,18 @@ def selection(parser, args, table=PLANNERS, default=DEFAULT, benchmark="static_m
     if unknown or not names:
         parser.error(f"--planners: unknown {', '.join(unknown) or '(none given)'}; choose from {', '.join(known)}")
     chosen = tuple((p, label) for p, label in table if p in names)
-    picked = tuple(p for p, _ in chosen)
-    name = benchmark if picked == tuple(default) else f"{benchmark}-{'+'.join(picked)}"
+    name = results_name([p for p, _ in chosen], table, default, benchmark)
     if args.results == parser.get_default("results"):
         args.results = args.results.with_name(f"{name}.jsonl")
     return chosen, name
+
+
+def results_name(planners, table=PLANNERS, default=DEFAULT, benchmark="static_maps") -> str:
+    """The results file's stem (and BENCHMARKS.md section) of a sweep of ``planners``: ``benchmark``
+    for the default selection, else ``benchmark-<names in the table's order>``; benchmarks/reproduce.py
+    names the committed files with it, so that its sweeps resume them."""
+    picked = tuple(p for p, _ in table if p in planners)
+    return benchmark if picked == tuple(default) else f"{benchmark}-{'+'.join(picked)}"
 
 
 def cmp_note(rows: list[dict]) -> str:

@@ -5,6 +5,7 @@
     polamp evaluate [--checkpoint X.zip] [--tasks fragment0-val,...] [--json out.json]
     polamp plan [--map map2] [--npcs 20] [--task 0]
                 [--planner rrt|astar|rrt+wait|astar+wait|astar-cmp|rrt-es|rrt-dwa|sst|rrtx-dubins] [--out plan]
+    polamp reproduce [--smoke] [--report-only] [--out DIR] [--results DIR] [--sweeps NAMES]
 """
 
 from __future__ import annotations
@@ -151,6 +152,20 @@ def _output_folder(path: Path) -> None:
         raise PlanningError(f"--out {path}: cannot make the folder ({exc.strerror})") from exc
 
 
+def _reproduce(args: argparse.Namespace, rest: list[str]) -> int:
+    """Run benchmarks/reproduce.py with the arguments after ``reproduce``. The benchmark scripts
+    are not a package (they import their siblings by name), so this needs a source checkout: an
+    editable install (pip install -e .) finds it beside the ``polamp`` package."""
+    import subprocess
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "reproduce.py"
+    if not script.is_file():
+        print(f"polamp reproduce: no {script}: it runs the benchmark scripts of a source checkout, so install "
+              "the package from a clone with pip install -e .", file=sys.stderr)
+        return 2
+    return subprocess.run([sys.executable, str(script), *rest]).returncode
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="polamp", description="POLAMP: learned steering for kinodynamic planning")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -250,7 +265,14 @@ def main(argv: list[str] | None = None) -> int:
                            "astar-cmp; rrtx-dubins has none)")
     plan.add_argument("--out", type=Path, default=Path("plan"), help="output folder")
     plan.set_defaults(handler=_plan)
-    args = parser.parse_args(argv)
+    sub.add_parser("reproduce", add_help=False,
+                   help="run or resume the paper's sweeps and write its tables and figures (benchmarks/reproduce.py; "
+                        "its options, e.g. --smoke, --report-only, --out DIR: polamp reproduce --help)")
+    args, rest = parser.parse_known_args(argv)
+    if args.command == "reproduce":
+        return _reproduce(args, rest)
+    if rest:
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
     return args.handler(args)
 
 

@@ -1,0 +1,105 @@
+"""benchmarks/reproduce.py: its one-minute ``--smoke`` run plans tiny sweeps into a scratch folder and
+writes the paper's static table, dynamic figure and its table there, leaving the repository's
+results and BENCHMARKS.md alone; bad input is refused with a message, before anything is planned."""
+
+from __future__ import annotations
+
+import importlib
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCHMARKS = ROOT / "benchmarks"
+
+
+@pytest.fixture(scope="module")
+def reproduce():
+    """benchmarks/reproduce.py as a module (the scripts import their siblings by name)."""
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        yield importlib.import_module("reproduce")
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+
+
+def untouched() -> bool:
+    """Nothing of the smoke run in the repository: no results file, figure or BENCHMARKS.md section of its
+    sweeps or its report (the committed files may change meanwhile: other sweeps append to them)."""
+    smoke = "rrt+astar-cmp"
+    stray = [*(BENCHMARKS / "results").glob(f"*{smoke}*"), *(ROOT / "docs" / "planning").glob(f"*{smoke}*")]
+    text = (ROOT / "BENCHMARKS.md").read_text()
+    return not stray and f"{smoke}:begin" not in text and "reproduce.py --smoke" not in text
+
+
+def test_smoke_writes_the_three_artefacts_and_nothing_of_the_repository(tmp_path):
+    assert untouched()
+    done = subprocess.run([sys.executable, str(BENCHMARKS / "reproduce.py"), "--smoke", "--out", str(tmp_path)],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert untouched()
+    assert sorted(p.name for p in (tmp_path / "results").glob("*.jsonl")) == [
+        "dynamic_maps-rrt+astar-cmp.jsonl", "static_maps-rrt+astar-cmp.jsonl"]
+    for png in ("paper_static.png", "paper_dynamic.png"):
+        assert (tmp_path / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (tmp_path / png).stat().st_size > 10_000
+    text = (tmp_path / "BENCHMARKS.md").read_text()
+    assert "<!-- reproduction:begin -->" in text and "python benchmarks/reproduce.py --smoke" in text
+    for m in ("map1", "map2", "map3"):  # the paper's layout: POLAMP-RRT is 100 in every relative column
+        assert f"| {m} | POLAMP-RRT | " in text and f"| {m} | A*-CMP | " in text
+        assert f"| {m} | RL-RRT | - / " in text  # the paper's numbers only: not built here
+    assert "| 100 / 100 | 100 / 100 | 100 / 100 | 1 | 5 |" in text
+    assert "| map | planner | metric | 0 cars | 20 cars |" in text
+    for m in ("map2", "map3"):
+        for metric in ("SR, % (queries)", "TTR, s", "samples"):
+            assert f"| {m} | POLAMP-RRT | {metric} |" in text and f"| {m} | A*-CMP | {metric} |" in text
+    assert "DDPG" in text and "| Agent |" not in text  # left out, and said so
+
+    # --report-only regenerates the same section from the scratch results without planning
+    again = subprocess.run([sys.executable, str(BENCHMARKS / "reproduce.py"), "--smoke", "--report-only", "--out",
+                            str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert (tmp_path / "BENCHMARKS.md").read_text() == text
+
+
+def test_bad_input_is_refused_with_a_message(reproduce, tmp_path, capsys):
+    for argv, message in ((["--report-only", "--results", str(tmp_path / "nowhere")], "no such folder"),
+                          (["--sweeps", "static_maps,bogus"], "--sweeps: unknown bogus"),
+                          (["--smoke", "--sweeps", "static_maps"], "choose from static_maps-rrt+astar-cmp"),
+                          (["--report-only", "--bogus"], "unrecognized arguments: --bogus")):
+        with pytest.raises(SystemExit) as exc:
+            reproduce.main(argv)
+        assert exc.value.code == 2 and message in capsys.readouterr().err
+    (tmp_path / "file").write_text("")
+    with pytest.raises(SystemExit):
+        reproduce.main(["--report-only", "--out", str(tmp_path / "file")])
+    assert "not a folder" in capsys.readouterr().err
+
+
+def test_a_results_file_made_otherwise_is_refused_before_planning(reproduce, tmp_path, capsys):
+    import json
+
+    from planning import checkpoint_id
+
+    row = {"planner": "rrt", "scene": "map1", "task": 0, "seed": 0, "success": False, "time_to_reach_s": None,
+           "samples": 0, "rollouts": 0, "runtime_s": 1.0, "message": "", "checkpoint": checkpoint_id(None),
+           "time_limit": 60.0, "settings": {}}
+    (tmp_path / "static_maps-rrt+astar-cmp.jsonl").write_text(json.dumps(row) + "\n")  # the smoke's runs at 5 s
+    with pytest.raises(SystemExit) as exc:
+        reproduce.main(["--smoke", "--out", str(tmp_path), "--results", str(tmp_path)])
+    assert exc.value.code == 2 and "time_limit 60.0 (this sweep: 5.0)" in capsys.readouterr().err
+
+
+def test_the_sweeps_name_the_committed_results_files(reproduce):
+    """Each committed results file is one of the sweeps', and those sweeps would resume it."""
+    names = {s.name: s for s in reproduce.SWEEPS}
+    for path in sorted((BENCHMARKS / "results").glob("*_maps*.jsonl")):
+        assert path.stem in names, f"{path.name}: no sweep of reproduce.py writes it"
+        assert reproduce.check(names[path.stem], path) == [], path.name
+
+
+def test_polamp_reproduce_runs_the_script():
+    done = subprocess.run([sys.executable, "-m", "polamp.cli", "reproduce", "--report-only", "--results", "/nowhere"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "--results /nowhere: no such folder" in done.stderr
