@@ -47,7 +47,9 @@ setup(
         # release's rules do not change the findings under CI
         "test": ["pytest>=7", "nbclient>=0.9", "nbformat>=5.9", "ipykernel>=6.20", "ruff>=0.17,<0.18"],
         "notebooks": ["jupyter>=1.0", "ipykernel>=6.20"],
-        "ray": ["ray[tune]>=2.9"],
+        # --backend ray of the sweeps and of polamp train --seeds: Ray core is all they use (tasks, ray.wait);
+        # ray[tune] would add pyarrow and tensorboardX for nothing. Below 3: a major release may change that API
+        "ray": ["ray>=2.9,<3"],
         # the SST* and RRTX-Dubins baselines: 1.7.0 is the wheel whose bindings have control.SST (2.0.x
         # binds SST without a constructor) and geometric.RRTXstatic (absent from 2.0.x); Linux wheels only
         "ompl": ["ompl==1.7.0"],

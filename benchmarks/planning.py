@@ -17,14 +17,18 @@ import argparse
 import functools
 import hashlib
 import json
+import os
 import statistics
 import sys
+import tempfile
+from collections.abc import Iterator
 from dataclasses import fields
 from pathlib import Path
 
 from tqdm.auto import tqdm
 
 from planners import PLANNERS, PlanningError, Problem, env_config_for, plan, policy_net, settings_for, uses_policy
+from polamp.ray_backend import BACKENDS, RayMissing, completed, connect, plan_query_task, require_ray
 from report import BENCHMARKS_MD, ROOT
 
 DEFAULT_TIME_LIMIT = 60.0
@@ -39,6 +43,12 @@ class ResultsError(ValueError):
 def checkpoint_id(checkpoint: str | Path | None) -> str:
     """The first 16 hex digits of the checkpoint file's sha256 (None: the shipped static-stage
     policy). By content, not name: a retrained file under the old name is another checkpoint."""
+    return hashlib.sha256(checkpoint_path(checkpoint).read_bytes()).hexdigest()[:16]
+
+
+def checkpoint_path(checkpoint: str | Path | None) -> Path:
+    """The checkpoint's file (None: the shipped static-stage policy), with SB3's ``.zip`` added
+    if the name lacks it, as SB3 adds it."""
     from agents.policy import STATIC
 
     path = Path(STATIC if checkpoint is None else checkpoint)
@@ -46,7 +56,7 @@ def checkpoint_id(checkpoint: str | Path | None) -> str:
         path = path.with_suffix(".zip")
     if not path.is_file():
         raise ResultsError(f"no checkpoint at {path}")
-    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+    return path
 
 
 @functools.cache
@@ -111,11 +121,14 @@ def _load(path: Path) -> tuple[list[dict], int | None]:
 
 
 def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None, time_limit: float,
-              run: bool = True, shard: tuple[int, int] = (0, 1), settings: dict | None = None) -> list[dict]:
+              run: bool = True, shard: tuple[int, int] = (0, 1), settings: dict | None = None,
+              backend: str = "local", ray_address: str | None = None) -> list[dict]:
     """Each query: planner, scene, task, seed (plus any label keys). Returns the rows done
     (all of them unless ``run`` is False, which only reads what earlier runs wrote); refuses
     (ResultsError) a results file that holds rows made with another checkpoint, time limit or
-    planner ``settings``."""
+    planner ``settings``. ``backend`` "ray" plans each query as a Ray task (on a local instance,
+    or the cluster at ``ray_address``); only that differs: the rows are written, keyed and
+    resumed here alike, in the order they finish."""
     settings = dict(settings or {})
     if {"seed", "time_limit"} & set(settings):
         raise PlanningError("the sweep sets seed and time_limit itself; leave them out of the planner settings")
@@ -136,24 +149,71 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
     # one results file (each appends whole lines)
     todo = [q for i, (q, k) in enumerate(zip(queries, keys)) if run and k not in done and i % shard[1] == shard[0]]
     if todo:
+        _policy(checkpoint, made["checkpoint"])  # a checkpoint that is no polamp policy is refused before planning
         _mend(results, torn)
-        policy = policy_net(checkpoint)
-        problems: dict[tuple[str, int], Problem] = {}
         with results.open("a") as out:
-            for q in tqdm(todo, desc=f"plans ({len(done)} done before)", unit="plan"):
-                where = (q["scene"], q["task"])
-                if where not in problems:
-                    problems.clear()  # one scene's tables at a time
-                    problems[where] = Problem.from_scene(q["scene"], q["task"], config=env_config_for(policy))
-                mine = policy if uses_policy(q["planner"]) else None  # the classical baselines refuse one
-                result = plan(problems[where], q["planner"], mine, seed=q["seed"], time_limit=time_limit,
-                              **given[q["planner"]])
-                metrics = result.metrics()
-                row = {**q, "planner_name": metrics.pop("planner"), **metrics, **made}
+            bar = tqdm(total=len(todo), desc=f"plans ({len(done)} done before)", unit="plan")
+            for row in _execute(todo, checkpoint, time_limit, given, made, backend, ray_address):
+                # the one place rows are written, whichever backend planned them: whole lines, flushed
                 out.write(json.dumps(row) + "\n")
                 out.flush()
                 done[_key(row)] = row
+                bar.update()
+            bar.close()
     return [done[k] for k in keys if k in done]
+
+
+def plan_query(query: dict, checkpoint: str | Path | bytes | None, time_limit: float, settings: dict,
+               made: dict) -> dict:
+    """Plan one query and return its row: what both backends run, the local one in this process
+    and the Ray one in a task (so their rows differ in nothing but runtime). ``settings`` are
+    the query's planner's own; ``made`` is ``made_with``'s; a checkpoint may come as the file's
+    bytes (the Ray backend ships it so, so that a cluster's nodes need not hold the file)."""
+    policy = _policy(checkpoint, made["checkpoint"])
+    where = (query["scene"], query["task"], made["checkpoint"])
+    if where not in _PROBLEM:
+        _PROBLEM.clear()  # one scene's tables at a time
+        _PROBLEM[where] = Problem.from_scene(query["scene"], query["task"], config=env_config_for(policy))
+    mine = policy if uses_policy(query["planner"]) else None  # the classical baselines refuse one
+    result = plan(_PROBLEM[where], query["planner"], mine, seed=query["seed"], time_limit=time_limit, **settings)
+    metrics = result.metrics()
+    return {**query, "planner_name": metrics.pop("planner"), **metrics, **made}
+
+
+# per process (the driver's, or a Ray worker's, kept across its tasks): the policy of one checkpoint
+# (by sha256: a retrained file under the old name is loaded anew) and the problem of one query's scene
+_POLICY: dict[str, object] = {}
+_PROBLEM: dict[tuple, Problem] = {}
+
+
+def _policy(checkpoint: str | Path | bytes | None, sha: str):
+    if sha not in _POLICY:
+        if isinstance(checkpoint, bytes):
+            path = Path(tempfile.gettempdir()) / f"polamp-checkpoint-{sha}.zip"
+            if not path.exists():
+                part = path.with_suffix(f".{os.getpid()}.part")
+                part.write_bytes(checkpoint)
+                part.replace(path)
+            checkpoint = path
+        _POLICY.clear()
+        _POLICY[sha] = policy_net(checkpoint)
+    return _POLICY[sha]
+
+
+def _execute(todo: list[dict], checkpoint: str | Path | None, time_limit: float, given: dict[str, dict],
+             made: dict, backend: str, ray_address: str | None) -> Iterator[dict]:
+    """The rows of ``todo``'s queries as they are planned: one after another here ("local"),
+    or as Ray tasks, yielded as each finishes ("ray")."""
+    if backend == "local":
+        for q in todo:
+            yield plan_query(q, checkpoint, time_limit, given[q["planner"]], made)
+        return
+    if backend != "ray":
+        raise PlanningError(f"unknown backend {backend!r}: use {' or '.join(BACKENDS)}")
+    ray = connect(ray_address)
+    task = ray.remote(num_cpus=1)(plan_query_task)
+    shipped = None if checkpoint is None else ray.put(checkpoint_path(checkpoint).read_bytes())
+    yield from completed([task.remote(q, shipped, time_limit, given[q["planner"]], made) for q in todo])
 
 
 def _settings_per_planner(planners: list[str], settings: dict, time_limit: float) -> dict[str, dict]:
@@ -199,6 +259,12 @@ def sweep_parser(doc: str, results: str, repeats: int, tasks: int) -> argparse.A
     parser.add_argument("--shard", default="0/1", help="K/N: plan only every N-th query from the K-th (run N at once)")
     parser.add_argument("--report-only", action="store_true",
                         help="tabulate the results written so far without planning more (a partial sweep)")
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="local: plan the queries one after another in this process (default); ray: each "
+                             "query as a Ray task, rows written here as they finish (pip install \"polamp[ray]\")")
+    parser.add_argument("--ray-address", default=None,
+                        help="with --backend ray: the cluster to join (auto, or the head's host:port; default: "
+                             "start a local Ray instance)")
     return parser
 
 
@@ -208,10 +274,14 @@ def sweep(queries: list[dict], args: argparse.Namespace) -> tuple[list[dict], st
     shard = tuple(int(x) for x in args.shard.split("/"))
     if not isinstance(args.settings, dict):
         raise SystemExit(f'--settings must be a JSON object, e.g. {{"n_neighbors": 3}}, got {args.settings!r}')
+    backend = getattr(args, "backend", "local")
     try:
+        if backend == "ray" and not args.report_only:
+            require_ray()  # now, not after the results file was read
         rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only,
-                         shard=shard, settings=args.settings)
-    except (ResultsError, PlanningError) as exc:
+                         shard=shard, settings=args.settings, backend=backend,
+                         ray_address=getattr(args, "ray_address", None))
+    except (ResultsError, PlanningError, RayMissing) as exc:
         raise SystemExit(f"{Path(sys.argv[0]).name}: {exc}") from None
     partial = f" **Partial: {len(rows)} of {len(queries)} queries done.**" if len(rows) < len(queries) else ""
     return rows, partial
@@ -242,5 +312,5 @@ def fmt(value, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
-__all__ = ["run_sweep", "read_rows", "sweep", "sweep_parser", "command_flags", "summarise", "fmt", "checkpoint_id",
-           "made_with", "ResultsError"]
+__all__ = ["run_sweep", "plan_query", "read_rows", "sweep", "sweep_parser", "command_flags", "summarise", "fmt",
+           "checkpoint_id", "checkpoint_path", "made_with", "ResultsError"]

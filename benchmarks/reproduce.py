@@ -125,12 +125,15 @@ def check(sweep: Sweep, path: Path) -> list[str]:
     return problems
 
 
-def run_sweeps(sweeps: tuple[Sweep, ...], results: Path, markdown: Path | None, figures: Path | None) -> None:
+def run_sweeps(sweeps: tuple[Sweep, ...], results: Path, markdown: Path | None, figures: Path | None,
+               backend: list[str] | None = None) -> None:
     """Each sweep's script in a process of its own, on its results file in ``results``; its own
-    BENCHMARKS.md section and figure go to ``markdown`` / ``figures`` (None: the script's defaults)."""
+    BENCHMARKS.md section and figure go to ``markdown`` / ``figures`` (None: the script's defaults).
+    ``backend``: the scripts' --backend / --ray-address flags (they change where, not what, is planned)."""
     for sweep in sweeps:
         path = results / f"{sweep.name}.jsonl"
-        cmd = [sys.executable, str(BENCHMARKS / f"{sweep.kind}.py"), *sweep.flags(), "--results", str(path)]
+        cmd = [sys.executable, str(BENCHMARKS / f"{sweep.kind}.py"), *sweep.flags(), "--results", str(path),
+               *(backend or [])]
         if markdown is not None:
             cmd += ["--out", str(markdown)]
         if figures is not None and sweep.kind == "dynamic_maps":
@@ -191,6 +194,10 @@ def parser() -> argparse.ArgumentParser:
                    help="write BENCHMARKS.md and the PNGs into this folder (default: the repository's "
                         "BENCHMARKS.md and docs/planning/; with --smoke: a new temporary folder)")
     p.add_argument("--sweeps", default=None, help=f"comma-separated, of {names} (default: all)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="passed to every sweep: local (default) or ray (each query a Ray task)")
+    p.add_argument("--ray-address", default=None,
+                   help="with --backend ray: the cluster to join (auto or host:port; default: a local Ray instance)")
     return p
 
 
@@ -224,6 +231,8 @@ def main(argv: list[str] | None = None) -> int:
         if needs and importlib.util.find_spec("ompl") is None:
             p.error(f"{', '.join(needs)} need OMPL: pip install \"polamp[ompl]\" (or leave their sweeps out with "
                     "--sweeps)")
+        if args.backend == "ray" and importlib.util.find_spec("ray") is None:
+            p.error('--backend ray needs Ray, which is not installed: pip install "polamp[ray]"')
         try:
             problems = {s: check(s, results / f"{s.name}.jsonl") for s in sweeps}
         except ResultsError as exc:
@@ -233,8 +242,9 @@ def main(argv: list[str] | None = None) -> int:
             p.error("these results files were made otherwise than their sweep here, so it would not resume them: "
                     + " | ".join(bad))
         # the smoke's own sweep sections and figures stay in its scratch folder
+        backend = ["--backend", args.backend, *(["--ray-address", args.ray_address] if args.ray_address else [])]
         run_sweeps(sweeps, results, *((results / "sweeps.md", results) if args.smoke else
-                                      (None, None) if out is None else (markdown, figures)))
+                                      (None, None) if out is None else (markdown, figures)), backend=backend)
     try:
         written = report(results, markdown, figures, sweeps, command)
     except (ResultsError, FileNotFoundError) as exc:

@@ -2,6 +2,7 @@
 
     polamp video [--out episode.mp4] [--seed 0] [--scene NAME] [--steps 300]
     polamp train [--run runs/polamp] [--stages empty,static,dynamic] ...
+    polamp train --seeds 0,1,2 [--backend local|ray] [--ray-address auto] --run runs/x   # runs/x/seed-<k>
     polamp evaluate [--checkpoint X.zip] [--tasks fragment0-val,...] [--json out.json]
     polamp plan [--map map2] [--npcs 20] [--task 0]
                 [--planner rrt|astar|rrt+wait|astar+wait|astar-cmp|rrt-es|rrt-dwa|sst|rrtx-dubins] [--out plan]
@@ -46,8 +47,26 @@ def _train(args: argparse.Namespace) -> int:
                              normalize_reward=args.normalize_reward, goal_bearing=math.radians(args.goal_bearing),
                              init_from=None if args.init_from is None else str(args.init_from),
                              critic_warmup=args.critic_warmup, start_tolerance=args.start_tolerance)
-    state = train(args.run, settings)
-    print(json.dumps(state["stages"], indent=2))
+    if args.seeds is None:
+        if args.backend != "local" or args.ray_address is not None:
+            print("polamp train: --backend and --ray-address go with --seeds (one run folder per seed)",
+                  file=sys.stderr)
+            return 2
+        state = train(args.run, settings)
+        print(json.dumps(state["stages"], indent=2))
+        return 0
+    from agents.train import train_seeds
+    from polamp.ray_backend import RayMissing, require_ray
+
+    try:
+        seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
+        if args.backend == "ray":
+            require_ray()
+        states = train_seeds(args.run, seeds, settings, backend=args.backend, ray_address=args.ray_address)
+    except (ValueError, RayMissing) as exc:
+        print(f"polamp train: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps({f"seed-{s}": state["stages"] for s, state in states.items()}, indent=2))
     return 0
 
 
@@ -201,6 +220,15 @@ def main(argv: list[str] | None = None) -> int:
                        help="empty stage: goals within this many degrees of the start heading (180: all around)")
     train.add_argument("--env-config", default="{}",
                        help='JSON env config for training, e.g. {"reward_weights": [...]}')
+    train.add_argument("--seeds", default=None,
+                       help="comma-separated, e.g. 0,1,2: one run per seed in RUN/seed-<k> (each resumable as a "
+                            "single run; --seed is then unused)")
+    train.add_argument("--backend", choices=("local", "ray"), default="local",
+                       help="with --seeds: local trains the seeds one after another (default), ray as Ray tasks "
+                            "side by side (pip install \"polamp[ray]\")")
+    train.add_argument("--ray-address", default=None,
+                       help="with --backend ray: the cluster to join (auto or host:port; default: a local Ray "
+                            "instance); every node must see --run")
     train.set_defaults(handler=_train)
 
     ev = sub.add_parser("evaluate", help="success, collision and time to goal of a checkpoint on a task set")
