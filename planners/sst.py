@@ -57,10 +57,10 @@ class SSTSettings(OMPLSettings):
     """SST*'s settings (with OMPLSettings': tolerance, time_limit, seed, progress)."""
 
     max_samples: int = 3000        # N_max (paper: 3000 for SST*): iterations, one random sample each
-    control_steps: tuple[int, int] = (5, 30)  # a control is held for a uniform number of 0.1 s steps in this range
-    selection_radius: float = 2.0  # SST's delta_BN, in the state metric below
-    pruning_radius: float = 1.0    # SST's delta_s (witness radius), in the state metric
-    goal_bias: float = 0.2         # share of iterations that sample the goal state
+    control_steps: tuple[int, int] = (10, 40)  # a control is held for a uniform number of 0.1 s steps in this range
+    selection_radius: float = 1.0  # SST's delta_BN, in the state metric below (OMPL's default: 0.2)
+    pruning_radius: float = 1.0    # SST's delta_s (witness radius), in the state metric (OMPL's: 0.1)
+    goal_bias: float = 0.1         # share of iterations that sample the goal state (OMPL's: 0.05)
     heading_weight: float = 2.0    # state metric: m per rad of heading ...
     speed_weight: float = 0.5      # ... per m/s of speed and per rad of steering ...
     time_weight: float = 0.1       # ... and per s of time (among moving cars; 0 in a static scene)
