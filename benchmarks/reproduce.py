@@ -94,6 +94,9 @@ SWEEPS = (
     Sweep("static_maps", ("rrt-es",), repeats=5),
     Sweep("static_maps", ("rrt-dwa",), repeats=5),
     Sweep("static_maps", ("sst",), repeats=5),
+    # not in the paper's static table (it runs RRTX among moving cars only); one seed, as each query
+    # replans for up to its 60 s
+    Sweep("static_maps", ("rrtx-dubins",), repeats=1),
     Sweep("dynamic_maps", ("rrt", "astar", "rrt+wait", "astar+wait"), repeats=10, wait_repeats=3, counts=ALL_COUNTS),
     Sweep("dynamic_maps", ("astar-cmp",), counts=ALL_COUNTS, time_limit=20),
     Sweep("dynamic_maps", ("rrt-dwa",), repeats=10, counts=ALL_COUNTS),
