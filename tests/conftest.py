@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib
 import os
+import sys
+from pathlib import Path
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # "human" rendering tests need no screen
 
@@ -21,3 +24,27 @@ def make_env(**config) -> gym.Env:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def _benchmark(name: str):
+    """A benchmarks/ script as a module, imported as its siblings import it (their folder on the path)."""
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        yield importlib.import_module(name)
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+
+
+@pytest.fixture(scope="module")
+def planning():
+    """benchmarks/planning.py, the sweeps' shared module."""
+    yield from _benchmark("planning")
+
+
+@pytest.fixture(scope="module")
+def reproduce():
+    """benchmarks/reproduce.py."""
+    yield from _benchmark("reproduce")

@@ -4,7 +4,6 @@ resumable run folder per seed; without Ray, --backend ray says how to install it
 
 from __future__ import annotations
 
-import importlib
 import json
 import os
 import signal
@@ -20,16 +19,6 @@ BENCHMARKS = ROOT / "benchmarks"
 # fast, deterministic queries: A*-CMP's search and RRT's seeded tree end well before the limit
 QUERIES = [{"planner": "astar-cmp", "scene": "map1", "task": t, "seed": 0} for t in (0, 1)] + \
           [{"planner": "rrt", "scene": "map1", "task": 0, "seed": s} for s in (0, 1)]
-
-
-@pytest.fixture(scope="module")
-def planning():
-    """benchmarks/planning.py as its scripts import it (they run with their folder on the path)."""
-    sys.path.insert(0, str(BENCHMARKS))
-    try:
-        yield importlib.import_module("planning")
-    finally:
-        sys.path.remove(str(BENCHMARKS))
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,6 @@ results and BENCHMARKS.md alone; bad input is refused with a message, before any
 
 from __future__ import annotations
 
-import importlib
 import subprocess
 import sys
 from pathlib import Path
@@ -13,16 +12,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCHMARKS = ROOT / "benchmarks"
-
-
-@pytest.fixture(scope="module")
-def reproduce():
-    """benchmarks/reproduce.py as a module (the scripts import their siblings by name)."""
-    sys.path.insert(0, str(BENCHMARKS))
-    try:
-        yield importlib.import_module("reproduce")
-    finally:
-        sys.path.remove(str(BENCHMARKS))
 
 
 def untouched() -> bool:

@@ -3,10 +3,8 @@ how rows of other settings and torn lines are met, and that the committed files 
 
 from __future__ import annotations
 
-import importlib
 import json
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,16 +12,6 @@ import pytest
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 QUERY = {"planner": "rrt", "scene": "map1", "task": 0, "seed": 0}
-
-
-@pytest.fixture(scope="module")
-def planning():
-    """benchmarks/planning.py as its scripts import it (they run with their folder on the path)."""
-    sys.path.insert(0, str(BENCHMARKS))
-    try:
-        yield importlib.import_module("planning")
-    finally:
-        sys.path.remove(str(BENCHMARKS))
 
 
 def old_row(**fields) -> dict:
