@@ -6,10 +6,17 @@ use to a steering policy). SB3's own ``PPO.load`` refuses such a file (it insist
 optimiser's state), so :func:`load_policy` rebuilds the model from the saved attributes and
 loads the network weights strictly; the optimiser starts fresh. Full checkpoints (a run's
 ``latest.zip``, which training resumes from) still go through ``PPO.load``.
+
+A checkpoint also says which env it was trained in: the model attribute ``polamp_env_config``
+(the run's overrides of ``polamp_env.config.POLICY_KEYS``, e.g. the predictive lidar), which
+SB3's ``save`` writes into the zip's attributes and ``PPO.load`` restores. Planners read it
+(:func:`trained_env_config`) to observe as the policy was taught to; a checkpoint without it
+was trained on the defaults, or predates the attribute.
 """
 
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
 
@@ -19,21 +26,39 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from polamp_env.config import policy_config
+
 CHECKPOINTS = Path(__file__).parent / "checkpoints"
 SHIPPED = CHECKPOINTS / "polamp_ppo.zip"  # the empty stage (96 % at 0.3 m): the steer in open space
 # the static stage (90 % on the static fragments): the planners' default, since maps have boxes
 STATIC = CHECKPOINTS / "polamp_ppo_static.zip"
 OPTIMIZER_ENTRY = "policy.optimizer.pth"  # the member of an SB3 zip that holds the optimiser's state
+DATA_ENTRY = "data"  # the member of an SB3 zip that holds the model's attributes (JSON)
+ENV_CONFIG = "polamp_env_config"  # the model attribute with the env overrides it was trained with
+
+
+def stamp_env_config(model, overrides: dict) -> None:
+    """Record on ``model`` the env it trains in (the policy part of the config ``overrides``),
+    so that every checkpoint saved from it carries that env."""
+    setattr(model, ENV_CONFIG, policy_config(overrides))
+
+
+def trained_env_config(model) -> dict | None:
+    """The env overrides ``model`` was trained with, or None where its checkpoint does not say."""
+    config = getattr(model, ENV_CONFIG, None)
+    return None if config is None else dict(config)
 
 
 class CheckpointError(ValueError):
     """A checkpoint that is missing or does not fit the environment."""
 
 
-def write_weights_only(source: str | Path, out: str | Path) -> Path:
+def write_weights_only(source: str | Path, out: str | Path, env_overrides: dict | None = None) -> Path:
     """Copy the SB3 zip ``source`` to ``out`` without its optimiser state: every other member
     (the saved attributes, ``policy.pth``, version and system info) byte for byte, compressed,
-    with its time stamp kept, so the same source always gives the same file."""
+    with its time stamp kept, so the same source always gives the same file. ``env_overrides``
+    (a run's env config) is recorded in the attributes where the source does not record one
+    (a checkpoint saved before models carried it); one that contradicts the source's is refused."""
     source, out = Path(source), Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
@@ -41,11 +66,24 @@ def write_weights_only(source: str | Path, out: str | Path) -> Path:
         if "policy.pth" not in src.namelist():
             raise CheckpointError(f"{source} holds no policy.pth: not an SB3 checkpoint")
         for info in src.infolist():
-            if info.filename != OPTIMIZER_ENTRY:
-                member = zipfile.ZipInfo(info.filename, date_time=info.date_time)
-                dst.writestr(member, src.read(info), compress_type=zipfile.ZIP_DEFLATED)
+            if info.filename == OPTIMIZER_ENTRY:
+                continue
+            content = src.read(info)
+            if info.filename == DATA_ENTRY and env_overrides is not None:
+                content = _with_env_config(content, policy_config(env_overrides), source)
+            member = zipfile.ZipInfo(info.filename, date_time=info.date_time)
+            dst.writestr(member, content, compress_type=zipfile.ZIP_DEFLATED)
     tmp.replace(out)
     return out
+
+
+def _with_env_config(data: bytes, config: dict, source: Path) -> bytes:
+    attributes = json.loads(data)
+    recorded = attributes.get(ENV_CONFIG)
+    if recorded is not None and recorded != config:
+        raise CheckpointError(f"{source} was trained with env {recorded}, not {config}")
+    attributes[ENV_CONFIG] = config
+    return json.dumps(attributes, indent=4).encode()
 
 
 def is_weights_only(path: str | Path) -> bool:
@@ -82,6 +120,8 @@ def _load_weights_only(path: Path, device: str) -> PPO:
     model = PPO(data["policy_class"], env, policy_kwargs=kwargs, use_sde=data.get("use_sde", False), device=device,
                 verbose=0)
     model.policy.load_state_dict(params["policy"])
+    if data.get(ENV_CONFIG) is not None:
+        setattr(model, ENV_CONFIG, data[ENV_CONFIG])
     return model
 
 
@@ -98,12 +138,18 @@ def load_policy(path: str | Path | None = None, observation_space: gym.spaces.Bo
         model = _load_weights_only(path, device) if is_weights_only(path) else PPO.load(path, device=device)
     except Exception as exc:  # SB3 raises many kinds on a bad zip
         raise CheckpointError(f"{path} is not a readable SB3 PPO checkpoint: {exc}") from exc
+    check_spaces(model, observation_space, action_space, path)
+    return model
+
+
+def check_spaces(model, observation_space: gym.spaces.Box | None, action_space: gym.spaces.Box | None,
+                 name: str | Path = "the checkpoint") -> None:
+    """Refuse ``model`` (CheckpointError) where its spaces differ from the given ones (None: not checked)."""
     for what, expected, got in (("observation", observation_space, model.observation_space),
                                 ("action", action_space, model.action_space)):
         if expected is None:
             continue
         if got.shape != expected.shape or not (np.allclose(got.low, expected.low)
                                                and np.allclose(got.high, expected.high)):
-            raise CheckpointError(f"{path}: its {what} space {got} does not match the env's {expected} "
+            raise CheckpointError(f"{name}: its {what} space {got} does not match the env's {expected} "
                                   f"(shape {got.shape} vs {expected.shape})")
-    return model

@@ -27,10 +27,11 @@ def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED
     state = json.loads((run / "state.json").read_text())
     if not source.exists() or stage_name not in state.get("best", {}):
         raise FileNotFoundError(f"{source} (or its entry in state.json) is missing: has the run validated that stage?")
-    write_weights_only(source, out)
-    model = load_policy(out, *env_config.spaces(env_config.default_config()))
+    extra = state["settings"].get("extra", {})
+    write_weights_only(source, out, env_overrides=extra)  # the file says which env its policy observes
+    model = load_policy(out, *env_config.spaces(env_config.resolve(env_config.default_config(), extra)))
     current = make_stage(stage_name, 1)
-    config = {"max_steps": state["settings"]["max_steps"], **current.env}
+    config = {"max_steps": state["settings"]["max_steps"], **current.env, **extra}
     result = evaluate(sb3_policy(model), current.validation, config, name=f"{stage_name}-val")
     record = {
         "file": out.name,
@@ -44,7 +45,8 @@ def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED
         "stages_completed": state["stages"],
         "history": state["history"],
         "validation_of_this_file": json.loads(result.to_json()),
-        "validation_config": current.env,
+        "validation_config": {**current.env, **extra},
+        "env_config": env_config.policy_config(extra),
         "shipped": time.strftime("%Y-%m-%d %H:%M"),
         "machine": f"{platform.machine()}, Python {platform.python_version()}, 1 torch thread",
     }

@@ -35,7 +35,7 @@ from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 from tqdm.auto import tqdm
 
 from agents.evaluate import Evaluation, evaluate, sb3_policy
-from agents.policy import load_policy
+from agents.policy import load_policy, stamp_env_config
 from polamp_env.batched import BatchedParkingEnv
 from polamp_env.sb3 import PolampVecEnv
 from scenarios.generators import sample_empty_task
@@ -203,6 +203,7 @@ def new_model(venv, settings: TrainSettings, tensorboard_log: Path | None = None
     if settings.init_from:
         # load_policy: the shipped checkpoints are weights only, which PPO.load refuses
         grow_into(model, load_policy(settings.init_from))
+    stamp_env_config(model, settings.extra)
     return model
 
 
@@ -270,6 +271,7 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
                 model = PPO.load(model_path, env=venv, device="cpu",
                                  custom_objects={"learning_rate": settings.learning_rate, "ent_coef": settings.ent_coef,
                                                  "n_epochs": settings.n_epochs, "batch_size": settings.batch_size})
+                stamp_env_config(model, settings.extra)  # a checkpoint saved before models carried it
                 state.setdefault("resumes", []).append(
                     {"timesteps": state["timesteps"], "learning_rate": settings.learning_rate,
                      "ent_coef": settings.ent_coef, "n_epochs": settings.n_epochs, "batch_size": settings.batch_size})

@@ -69,22 +69,36 @@ def policy_net(policy: PolicyLike = None) -> PolicyNet:
 
 
 def env_config_for(policy: PolicyNet) -> dict:
-    """The env options a policy was trained with that its spaces reveal: the lidar's deltas (the
-    observation is 2 x beams + 10 long) and reverse driving (its speed feature's lower bound is
-    v_min / v_max < 0). Plan with ``Problem(config=env_config_for(policy))``. A policy of some
-    other env (a PPO zip of CartPole, say) is refused, naming its spaces and the env's."""
-    from polamp_env.config import FEATURES, default_config
+    """The env options the policy was trained with: the ones its checkpoint records (the model
+    attribute ``polamp_env_config``), checked against its spaces; for an older checkpoint, the
+    ones its spaces reveal: the lidar's deltas (the observation is 2 x beams + 10 long) and
+    reverse driving (its speed feature's lower bound is v_min / v_max < 0). Plan with
+    ``Problem(config=env_config_for(policy))``. A policy of some other env (a PPO zip of
+    CartPole, say) is refused, naming its spaces and the env's."""
+    from polamp_env.config import FEATURES, ConfigError, default_config, resolve, spaces
 
+    obs, act = policy.observation_space, policy.action_space
+    if policy.env_config is not None:
+        try:
+            expected = spaces(resolve(default_config(), policy.env_config))
+        except ConfigError as exc:
+            raise PlanningError(f"the policy's recorded env config {policy.env_config} is unusable: {exc}") from exc
+        if not all(_same_box(got, want) for got, want in zip((obs, act), expected)):
+            raise PlanningError(f"the policy records env config {policy.env_config}, whose spaces are "
+                                f"{_space(expected[0])} and {_space(expected[1])}, but it observes {_space(obs)} "
+                                f"and acts in {_space(act)}: its checkpoint is inconsistent")
+        return dict(policy.env_config)
     defaults = default_config()
     beams = int(defaults["lidar"]["beams"])
     plain, deltas = beams + len(FEATURES), 2 * beams + len(FEATURES)
-    obs, act = policy.observation_space, policy.action_space
     if not (isinstance(obs, gym.spaces.Box) and obs.shape in ((plain,), (deltas,))
             and isinstance(act, gym.spaces.Box) and act.shape == (2,)):
         raise PlanningError(
             f"not a polamp-parking-v0 policy: it observes {_space(obs)} and acts in {_space(act)}, where the env's "
             f"observation is a Box of {plain} ({beams} lidar ranges and {len(FEATURES)} features; {deltas} with the "
-            "lidar's deltas) and its action a Box(2) (acceleration, steering rate)")
+            "lidar's deltas) and its action a Box(2) (acceleration, steering rate). Other layouts (the predictive "
+            "lidar's, the nearest cars') are known only from the env config a checkpoint records; `polamp ship` "
+            "records a run's in the file it ships")
     config: dict = {}
     if policy.n_inputs == deltas:
         config["lidar"] = {"deltas": True}
@@ -92,6 +106,11 @@ def env_config_for(policy: PolicyNet) -> dict:
     if low < 0:
         config.update(reverse=True, reverse_speed=-low * defaults["limits"]["v_max"])
     return config
+
+
+def _same_box(got: gym.Space, want: gym.spaces.Box) -> bool:
+    return (isinstance(got, gym.spaces.Box) and got.shape == want.shape
+            and np.allclose(got.low, want.low) and np.allclose(got.high, want.high))
 
 
 class Tree:

@@ -67,6 +67,9 @@ class PolicyNet:
         self.n_inputs = weights[0].shape[1]
         self.n_actions = weights[-1].shape[0]
         self.observation_space, self.action_space = model.observation_space, model.action_space
+        from agents.policy import trained_env_config
+
+        self.env_config = trained_env_config(model)  # the env it was trained in, where its checkpoint says
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Actions ``(n, 2)`` in [-1, 1] for observations ``(n, n_inputs)``."""

@@ -75,12 +75,13 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     import polamp_env.config as env_config
     from agents.evaluate import evaluate, sb3_policy
-    from agents.policy import load_policy
+    from agents.policy import check_spaces, load_policy, trained_env_config
 
-    extra = json.loads(args.env_config)
+    model = load_policy(args.checkpoint)
+    # the env the checkpoint records it was trained in, or --env-config's for one that records none
+    extra = json.loads(args.env_config) or trained_env_config(model) or {}
     config = env_config.resolve(env_config.default_config(), extra)
-    observation_space, action_space = env_config.spaces(config)
-    model = load_policy(args.checkpoint, observation_space, action_space)
+    check_spaces(model, *env_config.spaces(config), args.checkpoint or "the shipped policy")
     tolerance = {"distance": args.distance, "heading": math.radians(args.heading)}
     result = evaluate(sb3_policy(model), args.tasks, {**extra, "max_steps": args.steps, "goal_tolerance": tolerance})
     print(result.table())
@@ -240,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--steps", type=int, default=300, help="episode step limit")
     ev.add_argument("--json", type=Path, default=None, help="also write the result as JSON")
     ev.add_argument("--env-config", default="{}",
-                    help='JSON env options the checkpoint was trained with, e.g. {"reverse": true}')
+                    help='JSON env options to evaluate in, e.g. {"reverse": true} (default: the ones the '
+                         'checkpoint records it was trained with)')
     ev.set_defaults(handler=_evaluate)
 
     curves = sub.add_parser("curves", help="plot the learning curves of training runs to a PNG")

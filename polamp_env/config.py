@@ -18,6 +18,9 @@ from scenarios.kinematics import CarShape, VehicleLimits
 FEATURES = ("dx", "dy", "dtheta", "dv", "dgamma", "theta", "v", "gamma", "a", "omega")
 CAR_FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h")  # per nearby car (nearest_cars)
 OFFSET_BOUND = 50.0  # the space's bound on a scaled goal offset: 1 km, beyond any map here
+# the sections that shape what a steering policy observes and how its car moves; a checkpoint
+# carries its overrides of them (agents.policy), so a planner builds the env it was trained in
+POLICY_KEYS = ("vehicle", "limits", "reverse", "reverse_speed", "lidar", "nearest_cars")
 
 
 def merge(base: dict, update: dict, path: str = "") -> dict:
@@ -83,6 +86,13 @@ def resolve(base: dict, update: dict | None) -> dict:
     merged = merge(copy.deepcopy(base), copy.deepcopy(dict(update or {})))
     check_config(merged)
     return merged
+
+
+def policy_config(overrides: dict) -> dict:
+    """The part of the config overrides ``overrides`` that a policy depends on (POLICY_KEYS),
+    checked: what a checkpoint records of the env it was trained in."""
+    resolve(default_config(), overrides)
+    return {key: copy.deepcopy(value) for key, value in overrides.items() if key in POLICY_KEYS}
 
 
 def check_config(c: dict) -> None:

@@ -129,3 +129,48 @@ def test_start_tolerance_starts_the_schedule_there(tmp_path):
     with pytest.raises(ValueError, match="start_tolerance = 0.3"):
         train(tmp_path / "run", TrainSettings(**{**vars(settings), "start_tolerance": TOLERANCES[0][0]}),
               log=lambda *a: None)
+
+
+def test_a_checkpoint_carries_the_env_it_was_trained_in(tmp_path):
+    """A run with the predictive lidar (an observation of 3 x 39 + 10 = 127 that its size alone
+    cannot explain) saves checkpoints that record it; the shipped copy keeps it; the planners
+    build that env from it; a checkpoint without the record is stamped from its run on shipping,
+    and a record that contradicts the file's spaces is refused."""
+    import zipfile
+
+    from agents.policy import ENV_CONFIG, trained_env_config, write_weights_only
+    from agents.ship import ship
+    from planners import PlanningError, Problem, env_config_for, policy_net
+
+    predict = {"lidar": {"predict": [1.0, 2.0]}}
+    settings = TrainSettings(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512,
+                             stages=("empty",), n_empty_tasks=200, extra=predict)
+    train(tmp_path / "run", settings, log=lambda *a: None)
+    assert trained_env_config(load_policy(tmp_path / "run" / "latest.zip")) == predict
+    record = ship(tmp_path / "run", "empty", command="test", out=tmp_path / "shipped.zip")
+    assert record["env_config"] == predict
+    with zipfile.ZipFile(tmp_path / "shipped.zip") as z:
+        assert "policy.optimizer.pth" not in z.namelist()
+    policy = policy_net(tmp_path / "shipped.zip")
+    assert policy.n_inputs == 127 and env_config_for(policy) == predict
+    problem = Problem.from_scene("map1", 0, config=env_config_for(policy))
+    assert problem.observation_space.shape == (127,)
+
+    # a checkpoint saved before models carried the record: its 127 inputs are refused, not guessed
+    legacy = load_policy(tmp_path / "run" / "latest.zip")
+    delattr(legacy, ENV_CONFIG)
+    legacy.save(tmp_path / "legacy.zip")
+    with pytest.raises(PlanningError, match="polamp ship"):
+        env_config_for(policy_net(tmp_path / "legacy.zip"))
+    write_weights_only(tmp_path / "legacy.zip", tmp_path / "stamped.zip", env_overrides=predict)
+    assert env_config_for(policy_net(tmp_path / "stamped.zip")) == predict
+    with pytest.raises(CheckpointError, match="was trained with env"):
+        write_weights_only(tmp_path / "stamped.zip", tmp_path / "other.zip", env_overrides={})
+    # a record whose spaces are not the file's
+    write_weights_only(tmp_path / "legacy.zip", tmp_path / "wrong.zip", env_overrides={"lidar": {"deltas": True}})
+    with pytest.raises(PlanningError, match="inconsistent"):
+        env_config_for(policy_net(tmp_path / "wrong.zip"))
+    # only what shapes the policy is recorded; an unknown key is refused, not recorded
+    assert env_config.policy_config({**predict, "reward_weights": [1.0, 5.0, 1.0, 1.0, 1.0, 1.0, 1.0]}) == predict
+    with pytest.raises(env_config.ConfigError, match="unknown config key 'lidarr'"):
+        env_config.policy_config({"lidarr": {}})
