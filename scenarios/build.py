@@ -1,6 +1,7 @@
 """Rebuild the shipped scenes under ``scenarios/data/`` from the authors' published task files.
 
     python -m scenarios.build --reference /path/to/polamp-original [--jobs 2]
+    python -m scenarios.build --only lots      # the generated lots alone (no authors' files needed)
 
 The authors' files are not shipped (only the JSON made from them is); every random choice
 here is seeded and the seed is recorded in the scene's ``meta``, so a rebuild gives the same
@@ -16,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scenarios import generators as gen
+from scenarios import generators as gen, lots
 from scenarios.geometry import car_rect, corners_of, hits_any, inside_map
 from scenarios.io import check_scene, read, read_authors_boxes, read_authors_tasks, write
 from scenarios.kinematics import CarShape, footprint
@@ -224,7 +225,8 @@ def _job(args) -> list[str]:
     kind, arg, reference = args
     scenes = {"big": lambda: [big_map(arg, reference)], "fragment": lambda: fragment(arg, reference),
               "dynamic": lambda: [dynamic_map(arg, reference)], "traffic": lambda: traffic(arg),
-              "window": lambda: [window(read(DATA / f"{arg}.json"), k) for k in range(len(WINDOW_ORIGINS))]}[kind]()
+              "window": lambda: [window(read(DATA / f"{arg}.json"), k) for k in range(len(WINDOW_ORIGINS))],
+              "lots": lambda: [lots.lot_stalls()]}[kind]()
     out = []
     for scene in scenes:
         check_scene(scene)
@@ -237,16 +239,20 @@ def _job(args) -> list[str]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--reference", type=Path, required=True, help="folder of the authors' files (with maps/)")
+    parser.add_argument("--reference", type=Path, help="folder of the authors' files (with maps/); "
+                                                         "not needed with --only lots")
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--only", choices=["big", "fragment", "dynamic", "window", "traffic"], default=None)
+    parser.add_argument("--only", choices=["big", "fragment", "dynamic", "window", "traffic", "lots"], default=None)
     args = parser.parse_args()
+    if args.reference is None and args.only != "lots":
+        parser.error("--reference is required (unless --only lots)")
     DATA.mkdir(exist_ok=True)
     jobs = [("dynamic", "map2", args.reference), ("dynamic", "map3", args.reference)]
     jobs += [("big", i, args.reference) for i in range(3)]
     jobs += [("fragment", k, args.reference) for k in range(12)]
     jobs += [("window", m, args.reference) for m in ("map2", "map3")]  # after "big": they read its files
     jobs += [("traffic", k, args.reference) for k in range(12)]  # after "fragment": they read its files
+    jobs += [("lots", None, None)]
     jobs = [j for j in jobs if args.only in (None, j[0])]
     with Pool(args.jobs) as pool:
         for names in pool.imap_unordered(_job, jobs):

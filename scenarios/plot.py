@@ -53,6 +53,22 @@ def save(scene: Scene, path: Path, tasks: int | None = None) -> None:
     plt.close(fig)
 
 
+def save_lot(scene: Scene, path: Path) -> None:
+    """A stall lot (``scenarios.lots``): its stall outlines, and each task numbered at its goal
+    with its kind's initial (A aisle to aisle, H head-in, R reverse-in, O out of a stall)."""
+    fig, ax = plt.subplots(figsize=(10, 10 * scene.size[1] / scene.size[0] + 0.5))
+    width, depth = scene.meta["params"]["stall"]
+    for x, y, theta in scene.meta["stalls"]:
+        ax.add_patch(Patch(box_corners(x, y, theta, depth, width), closed=True, fill=False, ec="0.75", lw=0.6))
+    draw(scene, ax)
+    for k, (task, info) in enumerate(zip(scene.tasks, scene.meta["tasks"])):
+        ax.annotate(f"{k}{info['kind'][0].upper()}", task.goal[:2], fontsize=7, ha="center", va="center",
+                    color="darkred", weight="bold")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("docs/maps"))
@@ -69,6 +85,7 @@ def main() -> None:
     save(scenarios.load("fragment3-dyn-val"), args.out / "fragment3-dyn-val.png", tasks=6)
     save(scenarios.load("map3-dyn-20"), args.out / "map3-dyn-20.png", tasks=1)
     save(parking_lot(np.random.default_rng(0), n_tasks=4), args.out / "parking-lot.png")
+    save_lot(scenarios.load("lot-stalls"), args.out / "lot-stalls.png")
     print(f"wrote pictures to {args.out}")
 
 

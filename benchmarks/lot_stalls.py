@@ -1,0 +1,77 @@
+"""What can be solved on ``lot-stalls`` before the planners learn reverse gear (issue 13)?
+
+    NUMBA_NUM_THREADS=1 python benchmarks/lot_stalls.py [--time-limit 20]
+
+Per task: whether a forward-only path exists at all (``planners.lattice.forward_path_exists``,
+geometry only, as benchmarks/forward_feasibility.py does for Map1-3), and A*-CMP (the classical
+lattice, no policy, default settings, untuned) forward-only and with the env's ``reverse: True``
+(its accelerations then drive v below 0), each plan checked by the independent verifier. Writes
+benchmarks/results/lot_stalls.json (a rerun skips what is there) and prints the success per kind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+import scenarios
+from planners import Problem, plan
+from planners.lattice import forward_path_exists
+from planners.search import verify_trajectory
+from scenarios.lots import KINDS
+
+RESULTS = Path(__file__).resolve().parent / "results" / "lot_stalls.json"
+RUNS = {"astar-cmp": None, "astar-cmp+reverse": {"reverse": True}}
+
+
+def gear_changes(v: np.ndarray) -> int:
+    """How often the speed's sign flips (standing still in between does not count as a gear)."""
+    signs = np.sign(np.where(np.abs(v) < 1e-9, 0.0, v))
+    moving = signs[signs != 0]
+    return int(np.count_nonzero(np.diff(moving)))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--time-limit", type=float, default=20.0)
+    parser.add_argument("--max-expansions", type=int, default=400_000)
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    scene = scenarios.load("lot-stalls")
+    done = json.loads(args.out.read_text()) if args.out.exists() else {}
+    for k, info in enumerate(scene.meta["tasks"]):
+        row = done.setdefault(str(k), {"kind": info["kind"]})
+        if "forward_path" not in row:
+            started = time.perf_counter()
+            found, expansions = forward_path_exists(Problem.from_scene(scene, k), max_expansions=args.max_expansions)
+            row["forward_path"] = {"found": found, "expansions": expansions,
+                                   "seconds": round(time.perf_counter() - started, 2)}
+        for name, config in RUNS.items():
+            if name in row:
+                continue
+            problem = Problem.from_scene(scene, k, config=config)
+            result = plan(problem, "astar-cmp", time_limit=args.time_limit)
+            entry = {k2: v for k2, v in result.metrics().items() if isinstance(v, (bool, int, float, str))}
+            if result.metrics()["success"]:
+                traj = result.trajectory
+                entry["verified"] = bool(verify_trajectory(traj, problem))
+                entry["gear_changes"] = gear_changes(traj[:, 4])
+                entry["min_speed"] = round(float(traj[:, 4].min()), 3)
+            row[name] = entry
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(done, indent=1) + "\n")
+        print(k, json.dumps(row), flush=True)
+    print("| kind | tasks | forward path exists | A*-CMP forward | A*-CMP with reverse |")
+    print("|---|---:|---:|---:|---:|")
+    for kind in KINDS:
+        rows = [r for r in done.values() if r["kind"] == kind]
+        ok = [sum(bool(r[name].get("success")) and r[name].get("verified", False) for r in rows) for name in RUNS]
+        print(f"| {kind} | {len(rows)} | {sum(r['forward_path']['found'] for r in rows)} | {ok[0]} | {ok[1]} |")
+
+
+if __name__ == "__main__":
+    main()
