@@ -320,8 +320,8 @@ def _keys_and_h(states, steps, grid, field, field_cell, turns, turns_cell, p, h_
 def _distance_field(packed, width, height, half_width, cell, source_x, source_y):
     """Grid distance (m, 8-connected) from the cell of (source_x, source_y) to every cell whose
     centre could be the car's body centre: one at least ``half_width`` minus half a cell
-    diagonal from every box and (when it is a wall) the border. A relaxation: every pose the
-    car can take lies in a free cell, so no real passage is cut."""
+    diagonal from every box, every polygon part and (when it is a wall) the border. A
+    relaxation: every pose the car can take lies in a free cell, so no real passage is cut."""
     nx, ny = int(math.ceil(width / cell)), int(math.ceil(height / cell))
     clear = half_width - cell * math.sqrt(2.0) / 2.0
     free = np.ones((nx, ny), dtype=np.bool_)
@@ -342,6 +342,15 @@ def _distance_field(packed, width, height, half_width, cell, source_x, source_y)
                 if math.hypot(max(lx, 0.0), max(ly, 0.0)) < clear:
                     free[i, j] = False
                     break
+            for m in range(packed.poly_disc.shape[0]):
+                if not free[i, j]:
+                    break
+                disc = packed.poly_disc[m]
+                if math.hypot(x - disc[0], y - disc[1]) >= disc[2] + clear:
+                    continue
+                if core.point_poly_distance(x, y, packed.poly_verts, packed.poly_normals, packed.poly_first[m],
+                                            packed.poly_first[m + 1]) < clear:
+                    free[i, j] = False
     dist = np.full((nx, ny), np.inf)
     sx = min(max(int(math.floor(source_x / cell)), 0), nx - 1)
     sy = min(max(int(math.floor(source_y / cell)), 0), ny - 1)

@@ -1,7 +1,7 @@
 """A planning query: a map, a start, a goal and the moving cars, checked before any search.
 
 The query owns what every planner and the steer read: the scene packed for the simulation
-core (static rectangles in their grid, map size, border), the car's parameters, the
+core (static rectangles and convex polygon parts in their grid, map size, border), the car's parameters, the
 observation layout, and the NPCs' body-centre poses at every step of the planning horizon,
 ``Obs(t)`` as one table the compiled steer indexes.
 """
@@ -43,7 +43,8 @@ class Problem:
         self.npcs = tuple(self.npcs)
         if not (math.isfinite(self.horizon) and self.horizon > 0):
             raise PlanningError(f"horizon must be a positive number of seconds, got {self.horizon!r}")
-        bare = Scene(self.scene.name, self.scene.size, self.scene.boxes, (), self.scene.control_period)
+        bare = Scene(self.scene.name, self.scene.size, self.scene.boxes, (), self.scene.control_period,
+                     polygons=self.scene.polygons)
         overrides = dict(self.config or {})
         if "scene" in overrides:
             raise PlanningError("give the map as Problem.scene, not in config")
@@ -58,7 +59,7 @@ class Problem:
         self.obs_spec = env_config.observation_spec(c)
         self.observation_space, self.action_space = env_config.spaces(c)
         boxes = TaskSource.from_config({**c, "start": None, "goal": None}).boxes[0]  # the scene's and config's boxes
-        self.packed = core.pack_scenes([boxes], [self.scene.size], border=True)
+        self.packed = core.pack_scenes([boxes], [self.scene.size], border=True, polygons=[self.scene.convex_parts()])
         self.dt = self.limits.dt
         self.horizon_steps = int(round(self.horizon / self.dt))
         traffic = Traffic(self.npcs, self.scene.control_period, self.limits, self.car)
@@ -101,7 +102,7 @@ class Problem:
         return core.pose_problem(self.packed, 0, np.asarray(state, dtype=np.float64), self.params, npc_poses)
 
     def pose_is_free(self, state: np.ndarray) -> bool:
-        """The car at ``state`` is inside the map and off every static box (moving cars ignored)."""
+        """The car at ``state`` is inside the map and off every box and polygon (moving cars ignored)."""
         return self.pose_problem(state) is None
 
     def arc_is_free(self, state: np.ndarray, curvature: float, length: float) -> bool:

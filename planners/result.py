@@ -52,7 +52,8 @@ class PlanResult:
                 "trajectory_steps": max(len(self.trajectory) - 1, 0), "message": self.message}
 
     def to_json(self, problem, path: str | Path | None = None) -> dict:
-        """The plan, the scene's static boxes and every NPC's pose at the trajectory's time stamps."""
+        """The plan, the scene's static boxes (and polygons, if any) and every NPC's pose at the
+        trajectory's time stamps."""
         traj = self.trajectory
         steps = np.rint(traj[:, 0] / problem.dt).astype(np.int64) if len(traj) else np.zeros(0, dtype=np.int64)
         npcs = problem.npc_poses_at_steps(steps) if len(problem.npcs) else np.zeros((0, len(steps), 3))
@@ -63,7 +64,9 @@ class PlanResult:
             "trajectory": np.round(traj, 6).tolist(),
             "scene": {"name": problem.scene.name, "size": list(problem.size),
                       "boxes": problem.scene.box_array().round(6).tolist(),
-                      "box_columns": ["x", "y", "theta", "length", "width"]},
+                      "box_columns": ["x", "y", "theta", "length", "width"],
+                      **({"polygons": [p.points.round(6).tolist() for p in problem.scene.polygons]}
+                         if problem.scene.polygons else {})},
             "start": problem.start.tolist(), "goal": problem.goal.tolist(),
             "car": {"length": car.length, "width": car.width, "wheelbase": car.wheelbase,
                     "rear_overhang": car.rear_overhang, "pose": "trajectory rows are rear-axle states"},

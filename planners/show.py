@@ -27,6 +27,8 @@ def plot_plan(problem: Problem, result: PlanResult, path: str | Path, npc_horizo
     ax.add_patch(Patch([(0, 0), (w, 0), (w, h), (0, h)], closed=True, fill=False, lw=1.5, ec="k"))
     for b in problem.scene.boxes:
         ax.add_patch(Patch(box_corners(b.x, b.y, b.theta, b.length, b.width), closed=True, fc="0.6", ec="0.3"))
+    for polygon in problem.scene.polygons:
+        ax.add_patch(Patch(polygon.points, closed=True, fc="0.6", ec="0.3"))
     horizon = npc_horizon if npc_horizon is not None else (result.time_to_reach or 30.0)
     steps = np.arange(0, int(horizon / problem.dt) + 1)
     if len(problem.npcs):

@@ -3,7 +3,9 @@
 Nothing here imports the simulator (only the car's parameter types from
 ``scenarios.kinematics``, not its model). The verifier re-derives every row from the previous one
 (eq. 1 under a zero-order hold: v and gamma take their new values, then the rear axle follows
-that circle exactly), checks every bound, and checks the car against static boxes, the map
+that circle exactly), checks every bound, that the speed changes sign only through a stop (a
+gear change), and checks the car against static boxes, polygon obstacles (their drawn
+outlines, convex or not, as shapely polygons: not the simulator's convex parts), the map
 border and every NPC at every time stamp *and between stamps*: inside a step each body moves
 rigidly (the car on its circle, an NPC by the rotation that takes its pose at one stamp to the
 next), so a clearance larger than how far any point can move proves a stretch free, and a
@@ -22,6 +24,7 @@ from shapely.geometry import Polygon, box
 from scenarios.kinematics import CarShape, VehicleLimits
 
 TOL_STATE = 1e-5  # m, rad, m/s: plans stored with 6 decimals must still pass
+STOP_SPEED = 1e-3  # m/s: a row this slow is a stop, where the gear may change from forward to reverse
 
 
 @dataclass
@@ -74,12 +77,14 @@ def _screw(p0: np.ndarray, p1: np.ndarray, f: float) -> tuple[float, float, floa
 def verify(trajectory: np.ndarray, size: tuple[float, float], boxes: np.ndarray, npc_poses: np.ndarray,
            goal: np.ndarray, car: CarShape = CarShape(), limits: VehicleLimits = VehicleLimits(),
            start: np.ndarray | None = None,
-           tolerance: tuple[float, float] = (0.5, math.pi / 18), max_problems: int = 20) -> Verification:
+           tolerance: tuple[float, float] = (0.5, math.pi / 18), max_problems: int = 20,
+           polygons=()) -> Verification:
     """Check a trajectory ``(n, 8)`` of rows (t, x, y, theta, v, gamma, a, omega).
 
     ``boxes`` (m, 5): static boxes (x, y, theta, length, width); ``npc_poses`` (k, n, 3): every
     NPC's body-centre pose at every row's time (NPCs are car-sized); ``goal``: the rear-axle
-    pose to reach within ``tolerance`` (m, rad).
+    pose to reach within ``tolerance`` (m, rad); ``polygons``: static obstacles as outlines
+    ((k, 2) points each, simple polygons, convex or not).
     """
     problems: list[tuple[int, str]] = []
 
@@ -111,6 +116,12 @@ def verify(trajectory: np.ndarray, size: tuple[float, float], boxes: np.ndarray,
         if math.hypot(x[0] - s[0], y[0] - s[1]) > TOL_STATE or abs(float(_wrap(th[0] - s[2]))) > TOL_STATE:
             bad(0, f"row 0: the trajectory starts at {traj[0, 1:4].round(3).tolist()}, "
                    f"not at the start {s[:3].round(3).tolist()}")
+    # forward to reverse (or back) only through a stop: v may not jump across zero between rows
+    moving = np.where(np.abs(v) <= STOP_SPEED, 0, np.sign(v))
+    flips = np.flatnonzero(moving[1:] * moving[:-1] < 0)
+    for k in flips[:3]:
+        bad(int(k + 1), f"row {k + 1}: the speed changes sign from {v[k]:+.4f} to {v[k + 1]:+.4f} m/s without a "
+                        f"stop (a gear change needs a row with |v| <= {STOP_SPEED:g} m/s)")
     # the controls reproduce the states
     for k in range(len(traj) - 1):
         v1 = min(max(v[k] + a[k] * dt, limits.v_min), limits.v_max)
@@ -123,7 +134,7 @@ def verify(trajectory: np.ndarray, size: tuple[float, float], boxes: np.ndarray,
             if len(problems) >= max_problems:
                 break
     if not problems:
-        _check_collisions(traj, size, boxes, npc_poses, car, dt, bad, max_problems, problems)
+        _check_collisions(traj, size, boxes, polygons, npc_poses, car, dt, bad, max_problems, problems)
     d = math.hypot(x[-1] - goal[0], y[-1] - goal[1])
     dh = abs(float(_wrap(th[-1] - goal[2])))
     if d > tolerance[0] + 1e-9 or dh > tolerance[1] + 1e-9:
@@ -133,12 +144,20 @@ def verify(trajectory: np.ndarray, size: tuple[float, float], boxes: np.ndarray,
     return Verification(not problems, [p[1] for p in problems[:max_problems]], problems[0][0] if problems else None)
 
 
-def _check_collisions(traj, size, boxes, npc_poses, car: CarShape, dt, bad, max_problems, problems) -> None:
+def _check_collisions(traj, size, boxes, polygons, npc_poses, car: CarShape, dt, bad, max_problems,
+                      problems) -> None:
     t, x, y, th, v, g = traj.T[:6]
     width, height = size
     slab = 10.0
     static = [_rect(*b) for b in np.asarray(boxes, dtype=np.float64).reshape(-1, 5)]
     names = [f"static box {i}" for i in range(len(static))]
+    for i, points in enumerate(polygons):
+        outline = Polygon(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+        if not outline.is_valid or outline.area <= 0:
+            bad(0, f"polygon {i} is not a simple polygon of positive area: {shapely.is_valid_reason(outline)}")
+            return
+        static.append(outline)
+        names.append(f"polygon {i}")
     for poly, name in ((box(-slab, -slab, 0, height + slab), "the map's left border"),
                        (box(width, -slab, width + slab, height + slab), "the map's right border"),
                        (box(-slab, -slab, width + slab, 0), "the map's bottom border"),
@@ -220,5 +239,6 @@ def verify_record(record: dict, tolerance: tuple[float, float] = (0.5, math.pi /
     traj = np.asarray(record["trajectory"], dtype=np.float64)
     npcs = np.asarray(record["npc_poses"]["poses"], dtype=np.float64).reshape(-1, len(traj), 3)
     return verify(traj, tuple(record["scene"]["size"]), np.asarray(record["scene"]["boxes"]).reshape(-1, 5), npcs,
-                  np.asarray(record["goal"]), car, limits, np.asarray(record["start"]), tolerance)
+                  np.asarray(record["goal"]), car, limits, np.asarray(record["start"]), tolerance,
+                  polygons=record["scene"].get("polygons", []))
 

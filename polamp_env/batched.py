@@ -73,7 +73,8 @@ class BatchedParkingEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
         self.source = TaskSource.from_config(c)
-        self.scene = core.pack_scenes(self.source.boxes, [sc.size for sc in self.source.scenes], bool(c["border"]))
+        self.scene = core.pack_scenes(self.source.boxes, [sc.size for sc in self.source.scenes], bool(c["border"]),
+                                      polygons=[sc.convex_parts() for sc in self.source.scenes])
         self.params = core.car_params(self.limits, self.car)
         self.obs_spec = config_module.observation_spec(c)
         tol = c["goal_tolerance"]

@@ -9,9 +9,10 @@ the step kernel computes the same arithmetic in the same order (the tests hold t
 Three packed types travel through the kernels:
 
 - a car: one float64 array (``car_params``; indices ``A_MAX`` ... ``HALF_WIDTH``);
-- a scene: ``PackedScene``, the static boxes of one or more maps as rectangles sorted into a
-  uniform grid (the broad phase: a query touches only the boxes near it, so the cost stays
-  flat in the number of boxes), the map sizes and whether the border is a wall;
+- a scene: ``PackedScene``, the static boxes of one or more maps as rectangles and their
+  polygon obstacles as convex parts, each kind sorted into a uniform grid (the broad phase: a
+  query touches only the obstacles near it, so the cost stays flat in their number), the map
+  sizes and whether the border is a wall;
 - an observation layout: ``ObsSpec`` (beams, range and the optional channels).
 
 A tolerance is an array (distance m, heading rad, speed m/s or -1 for "not checked").
@@ -184,23 +185,30 @@ def ray_rect(ox, oy, dx, dy, r):
 
 
 @numba.njit(cache=True)
+def beam_span(cx, cy, heading, x, y, radius, max_range, nb):
+    """The beams k_lo..k_hi (indices modulo ``nb``; none when k_hi < k_lo) of a lidar at (cx, cy)
+    that can meet the disc of ``radius`` around (x, y): those inside its angular span."""
+    ddx, ddy = x - cx, y - cy
+    dist = math.hypot(ddx, ddy)
+    if dist - radius >= max_range:
+        return 0, -1
+    if dist <= radius:
+        return 0, nb - 1
+    spacing = 2.0 * math.pi / nb
+    phi = math.atan2(ddy, ddx) - heading
+    half = math.asin(radius / dist) + 1e-9
+    k_lo, k_hi = int(math.ceil((phi - half) / spacing)), int(math.floor((phi + half) / spacing))
+    if k_hi - k_lo >= nb:
+        return 0, nb - 1
+    return k_lo, k_hi
+
+
+@numba.njit(cache=True)
 def scan_rect(cx, cy, heading, r, max_range, cos_b, sin_b, out):
     """Lower ``out`` (per-beam ranges) where the beams meet rectangle ``r``, testing only the
     beams inside the angular span of its bounding circle."""
-    ddx, ddy = r[0] - cx, r[1] - cy
-    dist = math.hypot(ddx, ddy)
-    if dist - r[6] >= max_range:
-        return
     nb = out.shape[0]
-    if dist <= r[6]:
-        k_lo, k_hi = 0, nb - 1
-    else:
-        spacing = 2.0 * math.pi / nb
-        phi = math.atan2(ddy, ddx) - heading
-        half = math.asin(r[6] / dist) + 1e-9
-        k_lo, k_hi = int(math.ceil((phi - half) / spacing)), int(math.floor((phi + half) / spacing))
-        if k_hi - k_lo >= nb:
-            k_lo, k_hi = 0, nb - 1
+    k_lo, k_hi = beam_span(cx, cy, heading, r[0], r[1], r[6], max_range, nb)
     for kk in range(k_lo, k_hi + 1):
         k = kk % nb
         t = ray_rect(cx, cy, cos_b[k], sin_b[k], r)
@@ -208,18 +216,87 @@ def scan_rect(cx, cy, heading, r, max_range, cos_b, sin_b, out):
             out[k] = t
 
 
+# ---------------------------------------------------------------------------- convex polygons
+# A polygon obstacle is a convex part: its vertices ``verts[lo:hi]`` counter-clockwise and the
+# outward unit normal ``normals[k]`` of the edge from vertex k to the next, with a bounding disc
+# ``disc`` (centre x, y, radius) for the early outs. Boxes keep their own rectangle formulas
+# above (the common case, and the fastest); these are the general ones.
+@numba.njit(cache=True)
+def rect_poly_overlap(a, verts, normals, lo, hi):
+    """Separating-axis test of rectangle ``a`` and the convex polygon ``verts[lo:hi]`` over the
+    rectangle's two axes and the polygon's edge normals (touching is not overlapping)."""
+    for ux, uy, h in ((a[2], a[3], a[4]), (-a[3], a[2], a[5])):
+        centre = a[0] * ux + a[1] * uy
+        p_min, p_max = np.inf, -np.inf
+        for k in range(lo, hi):
+            d = verts[k, 0] * ux + verts[k, 1] * uy
+            p_min, p_max = min(p_min, d), max(p_max, d)
+        if p_min >= centre + h or p_max <= centre - h:
+            return False
+    for k in range(lo, hi):
+        nx, ny = normals[k, 0], normals[k, 1]
+        edge = verts[k, 0] * nx + verts[k, 1] * ny  # the polygon lies at or below this along the normal
+        ra = a[4] * abs(a[2] * nx + a[3] * ny) + a[5] * abs(-a[3] * nx + a[2] * ny)
+        if a[0] * nx + a[1] * ny - ra >= edge:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def ray_poly(ox, oy, dx, dy, verts, normals, lo, hi):
+    """Distance along the unit ray (o, d) to the convex polygon ``verts[lo:hi]``, inf if missed;
+    0 from inside (the ray clipped by each edge's half-plane in turn)."""
+    t_in, t_out = -np.inf, np.inf
+    for k in range(lo, hi):
+        nx, ny = normals[k, 0], normals[k, 1]
+        room = nx * (verts[k, 0] - ox) + ny * (verts[k, 1] - oy)  # >= 0: the origin is on the inner side
+        rate = nx * dx + ny * dy
+        if abs(rate) < 1e-15:
+            if room < 0.0:
+                return np.inf
+        elif rate > 0.0:
+            t_out = min(t_out, room / rate)
+        else:
+            t_in = max(t_in, room / rate)
+    if t_out < t_in or t_out < 0.0:
+        return np.inf
+    return max(t_in, 0.0)
+
+
+@numba.njit(cache=True)
+def point_poly_distance(x, y, verts, normals, lo, hi):
+    """Distance from (x, y) to the convex polygon ``verts[lo:hi]``; 0 inside or on it."""
+    inside = True
+    for k in range(lo, hi):
+        if normals[k, 0] * (x - verts[k, 0]) + normals[k, 1] * (y - verts[k, 1]) > 0.0:
+            inside = False
+            break
+    if inside:
+        return 0.0
+    best = np.inf
+    for k in range(lo, hi):
+        j = k + 1 if k + 1 < hi else lo
+        ex, ey = verts[j, 0] - verts[k, 0], verts[j, 1] - verts[k, 1]
+        f = ((x - verts[k, 0]) * ex + (y - verts[k, 1]) * ey) / (ex * ex + ey * ey)
+        f = min(max(f, 0.0), 1.0)
+        best = min(best, math.hypot(x - verts[k, 0] - f * ex, y - verts[k, 1] - f * ey))
+    return best
+
+
 # ---------------------------------------------------------------------------- scenes
 CELL = 10.0  # m: the broad phase's grid cell
 
 
 class PackedScene(NamedTuple):
-    """Static boxes of one or more maps, sorted into a grid per map.
+    """Static boxes and convex polygon parts of one or more maps, sorted into a grid per map.
 
     A box belongs to the cell of its centre, and each map's boxes are sorted by cell, row
     after row, so the boxes of cells ix0..ix1 of one row are the contiguous slice
     ``rects[cell_start[first + iy * nx + ix0]:cell_start[first + iy * nx + ix1 + 1]]``.
     A query of radius r around a point visits the cells within r + ``reach`` (the map's
-    largest box radius) of it.
+    largest box radius) of it. Polygon parts have the same grid with their own
+    ``poly_cell_start`` and ``poly_reach`` (by the centres and radii of their discs); part m
+    is ``poly_verts[poly_first[m]:poly_first[m + 1]]``.
     """
 
     rects: np.ndarray       # (n, RECT)
@@ -229,37 +306,88 @@ class PackedScene(NamedTuple):
     reach: np.ndarray       # (maps,) largest box radius in m
     cell: float
     border: bool            # the map's edge is a wall
+    poly_verts: np.ndarray       # (V, 2) every part's vertices, counter-clockwise
+    poly_normals: np.ndarray     # (V, 2) outward unit normal of the edge from each vertex to the next
+    poly_first: np.ndarray       # (parts + 1,) int64: where each part's vertices start
+    poly_disc: np.ndarray        # (parts, 3) bounding disc: centre x, y, radius
+    poly_cell_start: np.ndarray  # (cells + 1,) int64
+    poly_reach: np.ndarray       # (maps,) largest part radius in m
 
 
 def pack_scenes(boxes: Sequence[np.ndarray], sizes: Sequence[Sequence[float]], border: bool,
-                cell: float = CELL) -> PackedScene:
-    """Pack each map's ``(n, 5)`` boxes (x, y, theta, length, width) with its (width, height)."""
+                cell: float = CELL, polygons: Sequence[Sequence[np.ndarray]] | None = None) -> PackedScene:
+    """Pack each map's ``(n, 5)`` boxes (x, y, theta, length, width) with its (width, height)
+    and, optionally, its polygon obstacles as convex parts ((k, 2) vertices each, in order:
+    ``Scene.convex_parts()``)."""
+    polygons = [()] * len(sizes) if polygons is None else list(polygons)
+    if len(polygons) != len(sizes):
+        raise ValueError(f"pack_scenes: {len(polygons)} polygon lists for {len(sizes)} maps")
     all_rects, starts, grids, reach = [], [np.zeros(1, dtype=np.int64)], [], []
-    first, offset = 0, 0
-    for b, (width, height) in zip(boxes, sizes):
+    all_parts, poly_starts, poly_reach = [], [np.zeros(1, dtype=np.int64)], []
+    first, offset, poly_offset = 0, 0, 0
+    for b, (width, height), parts in zip(boxes, sizes, polygons):
         r = rects(b)
         nx, ny = max(int(math.ceil(width / cell)), 1), max(int(math.ceil(height / cell)), 1)
-        ix = np.clip(np.floor(r[:, 0] / cell), 0, nx - 1).astype(np.int64)
-        iy = np.clip(np.floor(r[:, 1] / cell), 0, ny - 1).astype(np.int64)
-        index = iy * nx + ix
-        order = np.argsort(index, kind="stable")
+        order, counts = _grid_order(r[:, 0], r[:, 1], nx, ny, cell)
         all_rects.append(r[order])
-        counts = np.bincount(index, minlength=nx * ny)
         starts.append(offset + np.cumsum(counts))
         grids.append((first, nx, ny))
         reach.append(float(r[:, 6].max()) if len(r) else 0.0)
-        first, offset = first + nx * ny, offset + len(r)
+        parts = [_convex_part(p) for p in parts]
+        discs = np.array([_disc(p) for p in parts]).reshape(-1, 3)
+        order, counts = _grid_order(discs[:, 0], discs[:, 1], nx, ny, cell)
+        all_parts.extend(parts[i] for i in order)
+        poly_starts.append(poly_offset + np.cumsum(counts))
+        poly_reach.append(float(discs[:, 2].max()) if len(discs) else 0.0)
+        first, offset, poly_offset = first + nx * ny, offset + len(r), poly_offset + len(parts)
+    verts = np.concatenate(all_parts) if all_parts else np.zeros((0, 2))
+    normals = np.concatenate([_normals(p) for p in all_parts]) if all_parts else np.zeros((0, 2))
+    poly_first = np.concatenate([[0], np.cumsum([len(p) for p in all_parts])]).astype(np.int64)
     return PackedScene(np.ascontiguousarray(np.concatenate(all_rects)) if all_rects else np.zeros((0, RECT)),
                        np.concatenate(starts).astype(np.int64), np.array(grids, dtype=np.int64).reshape(-1, 3),
                        np.asarray(sizes, dtype=np.float64).reshape(-1, 2), np.array(reach, dtype=np.float64),
-                       float(cell), bool(border))
+                       float(cell), bool(border), np.ascontiguousarray(verts, dtype=np.float64),
+                       np.ascontiguousarray(normals, dtype=np.float64), poly_first,
+                       np.ascontiguousarray(np.array([_disc(p) for p in all_parts]).reshape(-1, 3)),
+                       np.concatenate(poly_starts).astype(np.int64), np.array(poly_reach, dtype=np.float64))
+
+
+def _grid_order(x: np.ndarray, y: np.ndarray, nx: int, ny: int, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """The order that sorts items at (x, y) by grid cell, row after row, and the count per cell."""
+    ix = np.clip(np.floor(x / cell), 0, nx - 1).astype(np.int64)
+    iy = np.clip(np.floor(y / cell), 0, ny - 1).astype(np.int64)
+    index = iy * nx + ix
+    return np.argsort(index, kind="stable"), np.bincount(index, minlength=nx * ny)
+
+
+def _convex_part(points: np.ndarray) -> np.ndarray:
+    """``points`` (k, 2) as a float array, checked to be a convex polygon in counter-clockwise order."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    edges = np.roll(pts, -1, axis=0) - pts
+    turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+    if len(pts) < 3 or not np.all(np.isfinite(pts)) or np.any(turns < -1e-12) or turns.sum() <= 0:
+        raise ValueError(f"pack_scenes: a polygon part must be convex, counter-clockwise and of 3 points or more, "
+                         f"got {np.round(pts, 4).tolist()} (use scenarios' Polygon.parts)")
+    return pts
+
+
+def _normals(pts: np.ndarray) -> np.ndarray:
+    """Outward unit normals of a counter-clockwise polygon's edges, one per vertex (the edge to the next)."""
+    edges = np.roll(pts, -1, axis=0) - pts
+    return np.column_stack([edges[:, 1], -edges[:, 0]]) / np.hypot(edges[:, 0], edges[:, 1])[:, None]
+
+
+def _disc(pts: np.ndarray) -> tuple[float, float, float]:
+    """A disc around the polygon: the mean of its vertices and the farthest vertex (plus a nanometre)."""
+    centre = pts.mean(axis=0)
+    return float(centre[0]), float(centre[1]), float(np.hypot(*(pts - centre).T).max()) + 1e-9
 
 
 @numba.njit(cache=True)
-def _cell_span(scene, s, x, y, radius):
-    """Grid rows iy0..iy1 and columns ix0..ix1 of map ``s`` within ``radius`` of (x, y)."""
+def _cell_span(scene, s, x, y, radius, reach):
+    """Grid rows iy0..iy1 and columns ix0..ix1 of map ``s`` within ``radius`` + ``reach`` of (x, y)."""
     nx, ny = scene.grids[s, 1], scene.grids[s, 2]
-    r = radius + scene.reach[s]
+    r = radius + reach
     ix0 = min(max(int(math.floor((x - r) / scene.cell)), 0), nx - 1)
     ix1 = min(max(int(math.floor((x + r) / scene.cell)), 0), nx - 1)
     iy0 = min(max(int(math.floor((y - r) / scene.cell)), 0), ny - 1)
@@ -269,15 +397,28 @@ def _cell_span(scene, s, x, y, radius):
 
 @numba.njit(cache=True)
 def hits_static(car, scene, s):
-    """Whether rectangle ``car`` leaves map ``s`` (when its border is a wall) or overlaps a box."""
+    """Whether rectangle ``car`` leaves map ``s`` (when its border is a wall) or overlaps a box
+    or a polygon."""
     if scene.border and outside(car, scene.sizes[s, 0], scene.sizes[s, 1]):
         return True
-    ix0, ix1, iy0, iy1 = _cell_span(scene, s, car[0], car[1], car[6])
+    ix0, ix1, iy0, iy1 = _cell_span(scene, s, car[0], car[1], car[6], scene.reach[s])
     first, nx = scene.grids[s, 0], scene.grids[s, 1]
     for iy in range(iy0, iy1 + 1):
         row = first + iy * nx
         for m in range(scene.cell_start[row + ix0], scene.cell_start[row + ix1 + 1]):
             if rects_overlap(car, scene.rects[m]):
+                return True
+    if scene.poly_first.shape[0] == 1:  # no polygons at all: the boxes-only scenes pay nothing more
+        return False
+    ix0, ix1, iy0, iy1 = _cell_span(scene, s, car[0], car[1], car[6], scene.poly_reach[s])
+    for iy in range(iy0, iy1 + 1):
+        row = first + iy * nx
+        for m in range(scene.poly_cell_start[row + ix0], scene.poly_cell_start[row + ix1 + 1]):
+            disc = scene.poly_disc[m]
+            if math.hypot(disc[0] - car[0], disc[1] - car[1]) >= car[6] + disc[2]:
+                continue
+            if rect_poly_overlap(car, scene.poly_verts, scene.poly_normals, scene.poly_first[m],
+                                 scene.poly_first[m + 1]):
                 return True
     return False
 
@@ -322,8 +463,8 @@ def pose_problem(scene: PackedScene, s: int, state: np.ndarray, p: np.ndarray,
 # ---------------------------------------------------------------------------- lidar
 @numba.njit(cache=True)
 def static_ranges(cx, cy, heading, scene, s, max_range, cos_b, sin_b, out):
-    """Per-beam ranges from (cx, cy) to the border (if a wall) and the boxes of map ``s``,
-    capped at ``max_range``, into ``out``."""
+    """Per-beam ranges from (cx, cy) to the border (if a wall), the boxes and the polygons of
+    map ``s``, capped at ``max_range``, into ``out``."""
     nb = out.shape[0]
     for k in range(nb):
         out[k] = max_range
@@ -340,12 +481,26 @@ def static_ranges(cx, cy, heading, scene, s, max_range, cos_b, sin_b, out):
             elif sin_b[k] < 0.0:
                 t = min(t, -cy / sin_b[k])
             out[k] = min(out[k], max(t, 0.0))
-    ix0, ix1, iy0, iy1 = _cell_span(scene, s, cx, cy, max_range)
+    ix0, ix1, iy0, iy1 = _cell_span(scene, s, cx, cy, max_range, scene.reach[s])
     first, nx = scene.grids[s, 0], scene.grids[s, 1]
     for iy in range(iy0, iy1 + 1):
         row = first + iy * nx
         for m in range(scene.cell_start[row + ix0], scene.cell_start[row + ix1 + 1]):
             scan_rect(cx, cy, heading, scene.rects[m], max_range, cos_b, sin_b, out)
+    if scene.poly_first.shape[0] == 1:
+        return
+    ix0, ix1, iy0, iy1 = _cell_span(scene, s, cx, cy, max_range, scene.poly_reach[s])
+    for iy in range(iy0, iy1 + 1):
+        row = first + iy * nx
+        for m in range(scene.poly_cell_start[row + ix0], scene.poly_cell_start[row + ix1 + 1]):
+            disc = scene.poly_disc[m]
+            k_lo, k_hi = beam_span(cx, cy, heading, disc[0], disc[1], disc[2], max_range, nb)
+            for kk in range(k_lo, k_hi + 1):
+                k = kk % nb
+                t = ray_poly(cx, cy, cos_b[k], sin_b[k], scene.poly_verts, scene.poly_normals,
+                             scene.poly_first[m], scene.poly_first[m + 1])
+                if t < out[k]:
+                    out[k] = t
 
 
 @numba.njit(cache=True)

@@ -67,13 +67,16 @@ class Canvas:
         tip = (cx + 0.45 * shape.length * math.cos(theta), cy + 0.45 * shape.length * math.sin(theta))
         self.line((cx, cy), tip, arrow_color, max(2, int(self.scale * 0.3)))
 
-    def background(self, boxes: np.ndarray) -> None:
+    def background(self, boxes: np.ndarray, polygons: Iterable[np.ndarray] = ()) -> None:
+        """The ground, its edge, the boxes and the polygon obstacles (any outline, (k, 2) each)."""
         self.surface.fill(BACKGROUND)
         w, h = self.size_m
         self.polygon(np.array([[0, 0], [w, 0], [w, h], [0, h]]), GROUND)
         self.polygon(np.array([[0, 0], [w, 0], [w, h], [0, h]]), EDGE, 2)
         for x, y, theta, length, width in boxes:
             self.polygon(kinematics.box_corners(x, y, theta, length, width), BOX)
+        for points in polygons:
+            self.polygon(points, BOX)
 
     def image(self) -> np.ndarray:
         """The frame as an (H, W, 3) uint8 array."""
@@ -98,7 +101,7 @@ class Renderer:
     def draw(self) -> np.ndarray | None:
         env, c = self.env, self.env.config
         canvas = Canvas(env.scene_size, self.screen, c["scaling"])
-        canvas.background(env.world.boxes)
+        canvas.background(env.world.boxes, env.world.polygons)
         center = kinematics.center_pose(env.state, env.car)
         if c["show_lidar"]:
             for angle, r in zip(env.lidar_angles(), env.lidar_ranges()):

@@ -96,6 +96,10 @@ class TaskSource:
         index = c["task_index"]
         if index is not None and not 0 <= int(index) < len(tasks):
             raise ConfigError(f"task_index {index} out of range: the scene(s) hold {len(tasks)} tasks")
+        if int(c["npc_count"]) and any(s.polygons for s in scenes):
+            named = next(s.name for s in scenes if s.polygons)
+            raise ConfigError(f"npc_count places random NPCs among boxes only, and scene {named!r} has polygon "
+                              "obstacles; give the scene's tasks their NPCs instead")
         periods = {s.control_period for s in scenes}
         if len(periods) > 1:
             raise ConfigError(f"the scenes given disagree on control_period: {sorted(periods)}")

@@ -1,4 +1,4 @@
-"""The pymunk world: static boxes, the map border, NPC cars and the robot.
+"""The pymunk world: static boxes and polygons, the map border, NPC cars and the robot.
 
 pymunk (Chipmunk2D) gives exact polygon collision (``shape_query``) and exact ray casts
 (segment queries) through its spatial index. No physics is integrated here: every body is
@@ -26,18 +26,24 @@ class World:
     """Obstacles and the robot's body in one pymunk space.
 
     ``boxes`` is ``(n, 5)``: centre x, y, heading, length (along its heading), width.
-    ``npc_size`` and ``robot_size`` are (length, width) of the cars.
+    ``polygons``: convex polygons ((k, 2) vertices each, e.g. ``Scene.convex_parts()``), one
+    ``pymunk.Poly`` each. ``npc_size`` and ``robot_size`` are (length, width) of the cars.
     """
 
     def __init__(self, size: tuple[float, float], boxes: np.ndarray, n_npcs: int,
                  robot_size: tuple[float, float], npc_size: tuple[float, float],
-                 border: bool = True) -> None:
+                 border: bool = True, polygons=()) -> None:
         self.size = (float(size[0]), float(size[1]))
         self.space = pymunk.Space()
         self.boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 5)
         static_filter = pymunk.ShapeFilter(categories=_STATIC)
         static = self.space.static_body
         shapes = [self._box_shape(static, b, static_filter) for b in self.boxes]
+        self.polygons = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in polygons]
+        for points in self.polygons:
+            shape = pymunk.Poly(static, [tuple(pt) for pt in points.tolist()])
+            shape.filter = static_filter
+            shapes.append(shape)
         if border:
             w, h, t = self.size[0], self.size[1], BORDER_THICKNESS
             for b in ((w / 2, -t / 2, 0, w + 2 * t, t), (w / 2, h + t / 2, 0, w + 2 * t, t),

@@ -1,7 +1,8 @@
 """Rectangle tests the loaders and generators need, vectorised with numpy.
 
 Cars and boxes are all rectangles, so the separating-axis test is exact and cheap; it lets
-the generators reject thousands of candidate poses and NPC trajectories at once. The tests
+the generators reject thousands of candidate poses and NPC trajectories at once. Polygon
+obstacles are convex parts (``scenarios.polygons``), tested pair by pair (``convex_overlap``). The tests
 check the results independently with shapely.
 """
 
@@ -29,6 +30,21 @@ def rects_overlap(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> np.ndarray
     pb = np.einsum("...kd,...cd->...kc", axes, b)
     separated = (pa.max(-1) <= pb.min(-1) + tol) | (pb.max(-1) <= pa.min(-1) + tol)
     return ~separated.any(-1)
+
+
+def convex_overlap(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> bool:
+    """Whether convex polygons ``a`` (k, 2) and ``b`` (m, 2), vertices in order, share interior
+    (touching, a gap of ``tol`` or less, is not overlapping): the separating-axis test over
+    both polygons' edge normals."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        normals = np.column_stack([-edges[:, 1], edges[:, 0]])
+        normals = normals[np.linalg.norm(normals, axis=1) > 0]
+        pa, pb = a @ normals.T, b @ normals.T
+        if np.any((pa.max(0) <= pb.min(0) + tol) | (pb.max(0) <= pa.min(0) + tol)):
+            return False
+    return True
 
 
 def inside_map(corners: np.ndarray, size: tuple[float, float], margin: float = 0.0) -> np.ndarray:

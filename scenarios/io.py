@@ -5,6 +5,7 @@ The JSON format is documented in ``docs/scenarios.md``. In short::
     {"format": "polamp-scene", "version": 1, "name": "map1", "size": [100, 60],
      "control_period": 10,
      "boxes": [[x, y, theta, length, width], ...],          # centre, full sizes
+     "polygons": [[[x, y], [x, y], [x, y], ...], ...],       # optional: simple polygons, any winding
      "tasks": [{"start": [x, y, theta, v, gamma], "goal": [...],
                 "npcs": [{"state": [x, y, theta, v, gamma], "controls": [[a, omega], ...]}]}],
      "meta": {...}}
@@ -23,13 +24,14 @@ from typing import Any
 
 import numpy as np
 
-from scenarios.geometry import inside_map, rects_overlap
+from scenarios.geometry import convex_overlap, inside_map, rects_overlap
 from scenarios.kinematics import CarShape, box_corners, footprint, rear_axle_pose
-from scenarios.scene import Box, NPCScript, Scene, Task
+from scenarios.scene import Box, NPCScript, Polygon, Scene, Task
 
 FORMAT = "polamp-scene"
 VERSION = 1
-SCENE_KEYS = ("format", "version", "name", "size", "control_period", "boxes", "tasks", "meta")  # meta: free-form
+SCENE_KEYS = ("format", "version", "name", "size", "control_period", "boxes", "polygons", "tasks",
+              "meta")  # polygons and meta are optional; meta is free-form
 TASK_KEYS = ("start", "goal", "npcs")
 NPC_KEYS = ("state", "controls")
 
@@ -89,9 +91,11 @@ def scene_to_dict(scene: Scene) -> dict:
         if t.npcs:
             out["npcs"] = [{"state": n.state.tolist(), "controls": n.controls.tolist()} for n in t.npcs]
         return out
-    return {"format": FORMAT, "version": VERSION, "name": scene.name, "size": list(scene.size),
-            "control_period": scene.control_period, "boxes": [b.as_array().tolist() for b in scene.boxes],
-            "tasks": [task(t) for t in scene.tasks], "meta": scene.meta}
+    out = {"format": FORMAT, "version": VERSION, "name": scene.name, "size": list(scene.size),
+           "control_period": scene.control_period, "boxes": [b.as_array().tolist() for b in scene.boxes]}
+    if scene.polygons:  # only when there are any: a boxes-only scene writes as it always did
+        out["polygons"] = [p.points.tolist() for p in scene.polygons]
+    return {**out, "tasks": [task(t) for t in scene.tasks], "meta": scene.meta}
 
 
 def _get(obj: Any, key: str, where: str, source: Any, kind: type | tuple) -> Any:
@@ -153,6 +157,16 @@ def scene_from_dict(data: Any, source: Any = "<scene>") -> Scene:
         if length <= 0 or width <= 0:
             raise SceneError(source, f"boxes[{i}]", f"length and width must be positive, got {length}, {width}")
         boxes.append(Box(x, y, theta, length, width))
+    polygons = []
+    for i, raw in enumerate(_get(data, "polygons", "", source, list) if "polygons" in data else []):
+        where = f"polygons[{i}]"
+        if not isinstance(raw, list):
+            raise SceneError(source, where, f"expected a list of [x, y] points, got {type(raw).__name__}")
+        points = [_numbers(pt, 2, f"{where}[{k}]", source) for k, pt in enumerate(raw)]
+        try:
+            polygons.append(Polygon(np.array(points, dtype=np.float64).reshape(-1, 2)))
+        except ValueError as exc:
+            raise SceneError(source, where, str(exc)) from exc
     tasks = []
     for i, raw in enumerate(_get(data, "tasks", "", source, list)):
         where = f"tasks[{i}]"
@@ -175,7 +189,7 @@ def scene_from_dict(data: Any, source: Any = "<scene>") -> Scene:
     meta = data.get("meta", {})
     if not isinstance(meta, dict):
         raise SceneError(source, "meta", f"expected an object, got {type(meta).__name__}")
-    return Scene(name, (size[0], size[1]), tuple(boxes), tuple(tasks), period, meta)
+    return Scene(name, (size[0], size[1]), tuple(boxes), tuple(tasks), period, meta, tuple(polygons))
 
 
 # ---------------------------------------------------------------- geometric checks
@@ -183,8 +197,8 @@ def scene_from_dict(data: Any, source: Any = "<scene>") -> Scene:
 def task_problems(scene: Scene, index: int, shape: CarShape = CarShape()) -> list[tuple[str, str]]:
     """``(key, problem)`` pairs for what is wrong with task ``index`` of ``scene``; empty if valid.
 
-    Start and goal must lie inside the map and off every box; each NPC must start inside the
-    map, off every box, off the robot's start and goal and off every other NPC.
+    Start and goal must lie inside the map and off every box and polygon; each NPC must start
+    inside the map, off every box and polygon, off the robot's start and goal and off every other NPC.
     """
     task = scene.tasks[index]
     boxes = scene.box_array()
@@ -198,6 +212,9 @@ def task_problems(scene: Scene, index: int, shape: CarShape = CarShape()) -> lis
         hit = np.flatnonzero(rects_overlap(car[None], box_c)) if len(box_c) else []
         if len(hit):
             problems.append((f"{where}.{key}", f"car at {_pose(getattr(task, key))} overlaps box {int(hit[0])}"))
+        poly = _polygon_hit(scene, car)
+        if poly is not None:
+            problems.append((f"{where}.{key}", f"car at {_pose(getattr(task, key))} overlaps polygon {poly}"))
     if task.npcs:
         npcs = footprint(np.array([n.state for n in task.npcs]), shape)
         for j, car in enumerate(npcs):
@@ -207,6 +224,9 @@ def task_problems(scene: Scene, index: int, shape: CarShape = CarShape()) -> lis
             hit = np.flatnonzero(rects_overlap(car[None], box_c)) if len(box_c) else []
             if len(hit):
                 problems.append((w, f"NPC at {_pose(task.npcs[j].state)} overlaps box {int(hit[0])}"))
+            poly = _polygon_hit(scene, car)
+            if poly is not None:
+                problems.append((w, f"NPC at {_pose(task.npcs[j].state)} overlaps polygon {poly}"))
             for key, rc in robot.items():
                 if rects_overlap(car, rc):
                     problems.append((w, f"NPC at {_pose(task.npcs[j].state)} overlaps the robot's {key}"))
@@ -214,6 +234,14 @@ def task_problems(scene: Scene, index: int, shape: CarShape = CarShape()) -> lis
             if len(others):
                 problems.append((w, f"NPC start overlaps the start of NPC {int(others[0])}"))
     return problems
+
+
+def _polygon_hit(scene: Scene, corners: np.ndarray) -> int | None:
+    """The index of the first of ``scene``'s polygons the rectangle ``corners`` (4, 2) overlaps."""
+    for i, polygon in enumerate(scene.polygons):
+        if any(convex_overlap(corners, part) for part in polygon.parts):
+            return i
+    return None
 
 
 def check_scene(scene: Scene, source: Any = None, shape: CarShape = CarShape()) -> None:

@@ -2,7 +2,7 @@
 
     python -m scenarios.plot --out docs/maps
 
-Boxes are grey, robot starts green, goals red (an arrow gives the heading), NPC starts blue
+Boxes and polygon obstacles are grey, robot starts green, goals red (an arrow gives the heading), NPC starts blue
 with their scripted path (rolled out with ``scenarios.kinematics.rollout``) as a thin line.
 """
 
@@ -25,11 +25,13 @@ from scenarios.scene import Scene  # noqa: E402
 
 
 def draw(scene: Scene, ax, tasks: int | None = None, npc_horizon: float = 60.0) -> None:
-    """Draw ``scene`` (its boxes and its first ``tasks`` tasks, all by default) on ``ax``."""
+    """Draw ``scene`` (its boxes, its polygons and its first ``tasks`` tasks, all by default) on ``ax``."""
     w, h = scene.size
     ax.add_patch(Patch([(0, 0), (w, 0), (w, h), (0, h)], closed=True, fill=False, lw=1.5, ec="k"))
     for b in scene.boxes:
         ax.add_patch(Patch(box_corners(b.x, b.y, b.theta, b.length, b.width), closed=True, fc="0.6", ec="0.3"))
+    for polygon in scene.polygons:
+        ax.add_patch(Patch(polygon.points, closed=True, fc="0.6", ec="0.3"))
     for task in scene.tasks[:tasks]:
         for npc in task.npcs:
             path = rollout(npc.state, npc.controls, int(npc_horizon * 10), scene.control_period)

@@ -1,4 +1,4 @@
-"""What a scene is: a rectangular map, static boxes, and tasks (start, goal, moving cars).
+"""What a scene is: a rectangular map, static boxes and polygons, and tasks (start, goal, moving cars).
 
 These frozen dataclasses are the contract between the data (``scenarios``) and the
 simulator (``polamp_env``); files are read and written by ``scenarios.io``.
@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from scenarios.polygons import check_polygon, convex_parts
 
 
 def _vector(value, size: int, what: str) -> np.ndarray:
@@ -41,6 +43,27 @@ class Box:
 
     def as_array(self) -> np.ndarray:
         return np.array([self.x, self.y, self.theta, self.length, self.width])
+
+
+@dataclass(frozen=True, eq=False)
+class Polygon:
+    """A static obstacle drawn as a simple polygon (convex or not), ``points`` (k, 2) in order.
+
+    The outline is checked when made (``scenarios.polygons.check_polygon``) and kept
+    counter-clockwise; ``parts`` are the convex pieces the simulator and planners collide with.
+    """
+
+    points: np.ndarray
+    parts: tuple[np.ndarray, ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        points = check_polygon(self.points)
+        points.setflags(write=False)
+        parts = tuple(convex_parts(points))
+        for part in parts:
+            part.setflags(write=False)
+        object.__setattr__(self, "points", points)
+        object.__setattr__(self, "parts", parts)
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,7 +104,9 @@ class Task:
 
 @dataclass(frozen=True, eq=False)
 class Scene:
-    """A map of ``size = (width, height)`` metres, the box [0, width] x [0, height]."""
+    """A map of ``size = (width, height)`` metres, the box [0, width] x [0, height].
+
+    Its static obstacles are ``boxes`` (the common case) and ``polygons``."""
 
     name: str
     size: tuple[float, float]
@@ -89,6 +114,7 @@ class Scene:
     tasks: tuple[Task, ...] = ()
     control_period: int = 10
     meta: dict = field(default_factory=dict)
+    polygons: tuple[Polygon, ...] = ()
 
     def __post_init__(self) -> None:
         size = tuple(float(s) for s in self.size)
@@ -99,7 +125,13 @@ class Scene:
         object.__setattr__(self, "size", size)
         object.__setattr__(self, "boxes", tuple(self.boxes))
         object.__setattr__(self, "tasks", tuple(self.tasks))
+        polygons = tuple(p if isinstance(p, Polygon) else Polygon(p) for p in self.polygons)
+        object.__setattr__(self, "polygons", polygons)
 
     def box_array(self) -> np.ndarray:
         """Boxes as an ``(n, 5)`` array of (x, y, theta, length, width)."""
         return np.array([b.as_array() for b in self.boxes]).reshape(-1, 5)
+
+    def convex_parts(self) -> list[np.ndarray]:
+        """Every polygon's convex parts, (m, 2) counter-clockwise each, polygon after polygon."""
+        return [part for p in self.polygons for part in p.parts]

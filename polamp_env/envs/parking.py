@@ -106,13 +106,15 @@ class PolampParkingEnv(AbstractEnv):
             self._task_source_config = self.config
         return self._task_source
 
-    def _world_for(self, size: tuple[float, float], boxes: np.ndarray, n_npcs: int) -> World:
-        """A pymunk world for these boxes and NPC count, reused across resets while they stay the same."""
+    def _world_for(self, size: tuple[float, float], boxes: np.ndarray, n_npcs: int, polygons=()) -> World:
+        """A pymunk world for these boxes, polygons (convex parts) and NPC count, reused across
+        resets while they stay the same."""
         car = (self.car.length, self.car.width)
-        key = (tuple(size), boxes.tobytes(), n_npcs, car, bool(self.config["border"]))
+        key = (tuple(size), boxes.tobytes(), tuple(p.tobytes() for p in polygons), n_npcs, car,
+               bool(self.config["border"]))
         if getattr(self, "_world_key", None) != key:
             self._world_key = key
-            self._world = World(size, boxes, n_npcs, car, car, self.config["border"])
+            self._world = World(size, boxes, n_npcs, car, car, self.config["border"], polygons)
         return self._world
 
     def _is_free(self, world: World, state: np.ndarray, npcs: bool = True) -> bool:
@@ -125,7 +127,8 @@ class PolampParkingEnv(AbstractEnv):
         extra_poses = Traffic(source.extra_npcs, 1, self.limits, self.car).centers_at_step(0) if extra else None
 
         def free(scene: int, state: np.ndarray) -> bool:  # for sampled tasks: clear of everything at t = 0
-            world = self._world_for(source.scenes[scene].size, source.boxes[scene], extra)
+            world = self._world_for(source.scenes[scene].size, source.boxes[scene], extra,
+                                    source.scenes[scene].convex_parts())
             if extra:
                 world.place_npcs(extra_poses)
             return self._is_free(world, state)
@@ -138,7 +141,7 @@ class PolampParkingEnv(AbstractEnv):
         # the NPCs' body-centre poses (T, n, 3) over the episode and what the observation looks ahead
         horizon = int(self.config["max_steps"]) + core.lookahead(self.obs_spec)
         self.npc_table = np.ascontiguousarray(self.traffic.centers_until(horizon).transpose(1, 0, 2))
-        self.world = self._world_for(scene.size, boxes, len(self.traffic))
+        self.world = self._world_for(scene.size, boxes, len(self.traffic), scene.convex_parts())
         for state, what in ((task.start, "start"), (task.goal, "goal")):
             self._check_pose(state, what)
         self.world.place_npcs(self.npc_table[0])
