@@ -418,4 +418,4 @@ def verify_trajectory(traj: np.ndarray, problem: Problem, tolerance=(0.5, math.p
     steps = np.rint(traj[:, 0] / problem.dt).astype(np.int64)
     npcs = problem.npc_poses_at_steps(steps) if len(problem.npcs) else np.zeros((0, len(traj), 3))
     return verify(traj, problem.size, problem.scene.box_array(), npcs, problem.goal, problem.car, problem.limits,
-                  problem.start, tolerance)
+                  problem.start, tolerance, polygons=[p.points for p in problem.scene.polygons])
