@@ -33,7 +33,7 @@ setup(
         "pymunk>=7.0,<8",
         "pygame-ce>=2.4",
         "numba>=0.59",
-        "shapely>=2.0",
+        "shapely>=2.1",  # constrained_delaunay_triangles and orient_polygons split polygon obstacles
         "imageio>=2.31",
         "imageio-ffmpeg>=0.4.9",
         "matplotlib>=3.7",
