@@ -28,11 +28,14 @@ RESULTS = Path(__file__).resolve().parent / "results" / "lot_stalls.json"
 RUNS = {"astar-cmp": None, "astar-cmp+reverse": {"reverse": True}}
 
 
-def gear_changes(v: np.ndarray) -> int:
-    """How often the speed's sign flips (standing still in between does not count as a gear)."""
+def gear_changes(v: np.ndarray) -> tuple[int, int]:
+    """(gear changes, those without a stop): how often the speed's sign flips between moving rows,
+    and how many of those flips jump from one row to the next with no row at v = 0 between
+    (what the issue's gear check in the verifier will refuse)."""
     signs = np.sign(np.where(np.abs(v) < 1e-9, 0.0, v))
-    moving = signs[signs != 0]
-    return int(np.count_nonzero(np.diff(moving)))
+    moving = np.flatnonzero(signs)
+    flips = np.flatnonzero(np.diff(signs[moving]))
+    return len(flips), int(np.count_nonzero(moving[flips + 1] - moving[flips] == 1))
 
 
 def main() -> None:
@@ -43,6 +46,8 @@ def main() -> None:
     args = parser.parse_args()
     scene = scenarios.load("lot-stalls")
     done = json.loads(args.out.read_text()) if args.out.exists() else {}
+    for config in RUNS.values():   # compile the kernels first, or the first timed plan spends its limit on that
+        plan(Problem.from_scene(scene, 4, config=config), "astar-cmp", time_limit=args.time_limit)
     for k, info in enumerate(scene.meta["tasks"]):
         row = done.setdefault(str(k), {"kind": info["kind"]})
         if "forward_path" not in row:
@@ -59,19 +64,24 @@ def main() -> None:
             if result.metrics()["success"]:
                 traj = result.trajectory
                 entry["verified"] = bool(verify_trajectory(traj, problem))
-                entry["gear_changes"] = gear_changes(traj[:, 4])
+                entry["gear_changes"], entry["gear_changes_without_stop"] = gear_changes(traj[:, 4])
                 entry["min_speed"] = round(float(traj[:, 4].min()), 3)
             row[name] = entry
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(done, indent=1) + "\n")
         print(k, json.dumps(row), flush=True)
-    print("| kind | tasks | forward path exists | A*-CMP forward | A*-CMP with reverse |")
-    print("|---|---:|---:|---:|---:|")
+    print("| kind | tasks | forward path exists | A*-CMP forward | A*-CMP with reverse "
+          "| median TTR with reverse (s) | gear changes with reverse |")
+    print("|---|---:|---:|---:|---:|---:|---|")
     for kind in KINDS:
         rows = [r for r in done.values() if r["kind"] == kind]
-        ok = [sum(bool(r[name].get("success")) and r[name].get("verified", False) for r in rows) for name in RUNS]
-        print(f"| {kind} | {len(rows)} | {sum(r['forward_path']['found'] for r in rows)} | {ok[0]} | {ok[1]} |")
-
+        solved = {name: [r[name] for r in rows if r[name].get("success") and r[name].get("verified")]
+                  for name in RUNS}
+        back = solved["astar-cmp+reverse"]
+        ttr = f"{np.median([r['time_to_reach_s'] for r in back]):.1f}" if back else "-"
+        gears = ", ".join(str(r["gear_changes"]) for r in back) or "-"
+        print(f"| {kind} | {len(rows)} | {sum(r['forward_path']['found'] for r in rows)} | "
+              f"{len(solved['astar-cmp'])} | {len(back)} | {ttr} | {gears} |")
 
 if __name__ == "__main__":
     main()

@@ -5,7 +5,8 @@ Motion Primitives in Path Planning With Dynamic Obstacles", IEEE Robotics and Au
 Letters, 2023.
 
 ``load(name)`` gives a shipped scene, ``available()`` lists the names; ``io`` reads and
-writes scene files; ``generators`` makes new tasks, NPC scripts and parking lots.
+writes scene files; ``generators`` makes new tasks, NPC scripts and parking lots; ``lots``
+makes lots with stalls and their four kinds of tasks (``lot-stalls`` is one).
 """
 
 from __future__ import annotations
