@@ -12,6 +12,11 @@ A checkpoint also says which env it was trained in: the model attribute ``polamp
 SB3's ``save`` writes into the zip's attributes and ``PPO.load`` restores. Planners read it
 (:func:`trained_env_config`) to observe as the policy was taught to; a checkpoint without it
 was trained on the defaults, or predates the attribute.
+
+DDPG checkpoints (the paper's RL-RRT baseline, ``polamp train --algo ddpg``) load the same way,
+full (``DDPG.load``) or weights only: the algorithm is read from the zip's saved policy class
+(:func:`checkpoint_algo`). Their optimiser states are ``actor.optimizer.pth`` and
+``critic.optimizer.pth``, which the weights-only copy leaves out too.
 """
 
 from __future__ import annotations
@@ -22,9 +27,12 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3 import PPO
+from stable_baselines3 import DDPG, PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.td3.policies import TD3Policy
 
 from polamp_env.config import policy_config
 
@@ -32,7 +40,9 @@ CHECKPOINTS = Path(__file__).parent / "checkpoints"
 SHIPPED = CHECKPOINTS / "polamp_ppo.zip"  # the empty stage (96 % at 0.3 m): the steer in open space
 # the static stage (90 % on the static fragments): the planners' default, since maps have boxes
 STATIC = CHECKPOINTS / "polamp_ppo_static.zip"
-OPTIMIZER_ENTRY = "policy.optimizer.pth"  # the member of an SB3 zip that holds the optimiser's state
+OPTIMIZER_ENTRY = "policy.optimizer.pth"  # the member of a PPO zip that holds the optimiser's state
+OPTIMIZER_SUFFIX = ".optimizer.pth"  # every optimiser member: PPO's, DDPG's actor.* and critic.*
+ALGORITHMS = {"ppo": PPO, "ddpg": DDPG}
 DATA_ENTRY = "data"  # the member of an SB3 zip that holds the model's attributes (JSON)
 ENV_CONFIG = "polamp_env_config"  # the model attribute with the env overrides it was trained with
 
@@ -66,7 +76,7 @@ def write_weights_only(source: str | Path, out: str | Path, env_overrides: dict 
         if "policy.pth" not in src.namelist():
             raise CheckpointError(f"{source} holds no policy.pth: not an SB3 checkpoint")
         for info in src.infolist():
-            if info.filename == OPTIMIZER_ENTRY:
+            if info.filename.endswith(OPTIMIZER_SUFFIX):
                 continue
             content = src.read(info)
             if info.filename == DATA_ENTRY and env_overrides is not None:
@@ -89,7 +99,25 @@ def _with_env_config(data: bytes, config: dict, source: Path) -> bytes:
 def is_weights_only(path: str | Path) -> bool:
     """Whether the SB3 zip at ``path`` lacks the optimiser's state."""
     with zipfile.ZipFile(path) as z:
-        return OPTIMIZER_ENTRY not in z.namelist()
+        return not any(name.endswith(OPTIMIZER_SUFFIX) for name in z.namelist())
+
+
+def algo_of(model) -> str | None:
+    """"ppo" or "ddpg" for a model of those algorithms, else None (TD3 and SAC are not DDPG)."""
+    return "ddpg" if type(model) is DDPG else "ppo" if isinstance(model, PPO) else None
+
+
+def checkpoint_algo(data: dict) -> str:
+    """The algorithm of an SB3 zip from its saved attributes: PPO saves an ActorCriticPolicy,
+    DDPG a TD3Policy with one critic (TD3's has two)."""
+    policy_class = data.get("policy_class")
+    if isinstance(policy_class, type) and issubclass(policy_class, ActorCriticPolicy):
+        return "ppo"
+    if isinstance(policy_class, type) and issubclass(policy_class, TD3Policy):
+        if data.get("policy_kwargs", {}).get("n_critics") == 1:
+            return "ddpg"
+        raise ValueError("a TD3 checkpoint (two critics): only PPO and DDPG policies are supported")
+    raise ValueError(f"its policy class {getattr(policy_class, '__name__', policy_class)!r} is not PPO's or DDPG's")
 
 
 class _Spaces(gym.Env):
@@ -105,20 +133,28 @@ class _Spaces(gym.Env):
         raise CheckpointError("a model loaded from a weights-only checkpoint has no environment; set one to train")
 
 
-def _load_weights_only(path: Path, device: str) -> PPO:
-    """A PPO model from a weights-only zip: SB3's public constructor on the saved spaces and
-    network settings, then the policy's weights loaded strictly (every weight present, none
-    extra). It has no optimiser state: training it starts a fresh optimiser."""
+def _load(path: Path, device: str) -> BaseAlgorithm:
+    """A PPO or DDPG model from an SB3 zip, full or weights only (see the module's docstring)."""
     data, params, _ = load_from_zip_file(path, device=device)
     if not data or "policy" not in params:
         raise ValueError("the zip lacks the model's attributes or its policy weights")
+    algo = ALGORITHMS[checkpoint_algo(data)]
+    if not is_weights_only(path):
+        return algo.load(path, device=device)
+    return _load_weights_only(algo, data, params, device)
+
+
+def _load_weights_only(algo: type[BaseAlgorithm], data: dict, params: dict, device: str) -> BaseAlgorithm:
+    """A PPO or DDPG model from a weights-only zip: SB3's public constructor on the saved spaces
+    and network settings, then the policy's weights loaded strictly (every weight present, none
+    extra). It has no optimiser state: training it starts a fresh optimiser."""
     kwargs = dict(data.get("policy_kwargs", {}))
     kwargs.pop("device", None)  # the saved device is not ours
     env = DummyVecEnv([lambda: _Spaces(data["observation_space"], data["action_space"])])
     # the networks come from policy_class and policy_kwargs; the training settings are moot without
-    # an optimiser state, so they stay SB3's defaults
-    model = PPO(data["policy_class"], env, policy_kwargs=kwargs, use_sde=data.get("use_sde", False), device=device,
-                verbose=0)
+    # an optimiser state, so they stay SB3's defaults (DDPG's replay buffer is kept small: it is unused)
+    extra = {"use_sde": data.get("use_sde", False)} if algo is PPO else {"buffer_size": 1}
+    model = algo(data["policy_class"], env, policy_kwargs=kwargs, device=device, verbose=0, **extra)
     model.policy.load_state_dict(params["policy"])
     if data.get(ENV_CONFIG) is not None:
         setattr(model, ENV_CONFIG, data[ENV_CONFIG])
@@ -126,18 +162,18 @@ def _load_weights_only(path: Path, device: str) -> PPO:
 
 
 def load_policy(path: str | Path | None = None, observation_space: gym.spaces.Box | None = None,
-                action_space: gym.spaces.Box | None = None, device: str = "cpu") -> PPO:
-    """An SB3 PPO checkpoint (the shipped one by default; full or weights only), refusing one
-    whose spaces differ from the env's: a policy fed the wrong observation layout steers silently wrong."""
+                action_space: gym.spaces.Box | None = None, device: str = "cpu") -> BaseAlgorithm:
+    """An SB3 PPO or DDPG checkpoint (the shipped PPO one by default; full or weights only), refusing
+    one whose spaces differ from the env's: a policy fed the wrong observation layout steers silently wrong."""
     path = Path(path) if path is not None else SHIPPED
     if not path.exists() and path.with_suffix(".zip").exists():
         path = path.with_suffix(".zip")  # SB3's convention: the suffix may be left out
     if not path.exists():
         raise CheckpointError(f"no checkpoint at {path}")
     try:
-        model = _load_weights_only(path, device) if is_weights_only(path) else PPO.load(path, device=device)
+        model = _load(path, device)
     except Exception as exc:  # SB3 raises many kinds on a bad zip
-        raise CheckpointError(f"{path} is not a readable SB3 PPO checkpoint: {exc}") from exc
+        raise CheckpointError(f"{path} is not a readable SB3 PPO or DDPG checkpoint: {exc}") from exc
     check_spaces(model, observation_space, action_space, path)
     return model
 

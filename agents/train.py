@@ -14,6 +14,11 @@ target, and the weights carry over to the next stage.
 A run lives in one folder: ``latest.zip`` (model and optimiser), ``best-<stage>.zip`` (the
 best validation success at the paper's tolerance so far), ``state.json`` (stage, tolerance,
 history), TensorBoard logs under ``tb/``. Running the same command again continues from there.
+
+The algorithm is a setting (``TrainSettings.algo``): PPO (POLAMP's) or SB3's DDPG (the paper's
+RL-RRT baseline, trained on the same stages, task sets and tolerance schedule). A DDPG run also
+keeps its replay buffer in ``replay.pkl`` beside ``latest.zip``, so a resume continues it.
+``orientation=False`` trains for success on position only (the paper's "w/o theta" agents).
 """
 
 from __future__ import annotations
@@ -28,8 +33,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from stable_baselines3 import PPO
+from stable_baselines3 import DDPG, PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import ConstantSchedule
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 from tqdm.auto import tqdm
@@ -46,6 +53,10 @@ from scenarios.scene import Scene
 TOLERANCES = ((1.0, math.radians(20)), (0.6, math.radians(15)), (0.45, math.radians(12)), (0.3, math.pi / 18))
 GATE = 0.8
 N_FRAGMENTS = 12
+ALGOS = ("ppo", "ddpg")
+REPLAY = "replay.pkl"  # a DDPG run's replay buffer, beside latest.zip
+# what a state.json written before these settings existed means by them: a PPO run, with the heading
+LEGACY_SETTINGS = {"algo": "ppo", "orientation": True}
 
 
 @dataclass(frozen=True)
@@ -111,8 +122,14 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
 
 @dataclass
 class TrainSettings:
-    """PPO and schedule settings; the defaults are the ones measured to work here (docs/design.md)."""
+    """PPO and schedule settings; the defaults are the ones measured to work here (docs/design.md).
+    ``algo="ddpg"`` trains SB3's DDPG instead, with the shared fields that apply to it (n_envs,
+    batch_size, learning rates, gamma, net_arch, the schedule) and the DDPG fields below."""
 
+    algo: str = "ppo"  # "ppo" or "ddpg"
+    # False: success ignores the goal's heading (every tolerance step's heading is pi), the paper's
+    # "w/o theta" DDPG agents; the reward's progress term is on position already, so it is unchanged
+    orientation: bool = True
     n_envs: int = 128
     n_steps: int = 64
     batch_size: int = 256
@@ -147,6 +164,32 @@ class TrainSettings:
     # 1.0 m). A policy that already reaches 0.3 m (the static stage's) loses that precision while
     # a stage trains at 1.0 m and never passes the gate to tighten (docs/training/levers.md)
     start_tolerance: float | None = None
+    # DDPG only (SB3's names): the replay buffer (transitions), the random steps before learning,
+    # the target networks' soft-update rate, the exploration noise's std on the [-1, 1] actions,
+    # and gradient steps per vec-env step (each step adds n_envs transitions)
+    buffer_size: int = 300_000
+    learning_starts: int = 10_000
+    tau: float = 0.005
+    action_noise: float = 0.1
+    gradient_steps: int = 16
+
+    def check(self) -> None:
+        """Refuse an unknown algorithm, or a PPO-only option on DDPG, before a run folder is made."""
+        if self.algo not in ALGOS:
+            raise ValueError(f"unknown algo {self.algo!r}: use {' or '.join(ALGOS)}")
+        if self.algo == "ddpg":
+            if self.critic_warmup:
+                raise ValueError("critic_warmup freezes PPO's actor; DDPG has no such option (set it to 0)")
+            if not (self.buffer_size > 0 and self.gradient_steps > 0 and self.learning_starts >= 0
+                    and self.action_noise >= 0 and 0 < self.tau <= 1):
+                raise ValueError("DDPG needs buffer_size > 0, gradient_steps > 0, learning_starts >= 0, "
+                                 f"action_noise >= 0 and tau in (0, 1], got {self.buffer_size}, "
+                                 f"{self.gradient_steps}, {self.learning_starts}, {self.action_noise}, {self.tau}")
+
+
+def tolerance_schedule(orientation: bool = True) -> list[tuple[float, float]]:
+    """The tolerance steps (m, rad); without orientation each step takes any heading (pi)."""
+    return [(d, h if orientation else math.pi) for d, h in TOLERANCES]
 
 
 def actor_parameters(model: PPO) -> list:
@@ -155,10 +198,12 @@ def actor_parameters(model: PPO) -> list:
     return [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]
 
 
-def grow_into(model: PPO, source: PPO) -> None:
+def grow_into(model: BaseAlgorithm, source: BaseAlgorithm) -> None:
     """Copy ``source``'s policy weights into ``model``, whose observation may be longer: the
     extra inputs (e.g. the lidar's deltas, appended after the plain layout) get zero weights,
-    so the new policy starts out acting exactly as the old one."""
+    so the new policy starts out acting exactly as the old one. Both must be of one algorithm."""
+    if type(model) is not type(source):
+        raise ValueError(f"cannot start a {type(model).__name__} run from a {type(source).__name__} checkpoint")
     ours, theirs = model.policy.state_dict(), source.policy.state_dict()
     n_old = source.observation_space.shape[0]
     for key, value in theirs.items():
@@ -193,18 +238,42 @@ class _Progress(BaseCallback):
         self.bar.close()
 
 
-def new_model(venv, settings: TrainSettings, tensorboard_log: Path | None = None) -> PPO:
-    """A fresh PPO of ``settings`` on ``venv``, with ``settings.init_from``'s weights if given."""
-    model = PPO("MlpPolicy", venv, n_steps=settings.n_steps, batch_size=settings.batch_size,
-                n_epochs=settings.n_epochs, learning_rate=settings.learning_rate, gamma=settings.gamma,
-                gae_lambda=settings.gae_lambda, ent_coef=settings.ent_coef, seed=settings.seed,
-                policy_kwargs={"net_arch": list(settings.net_arch)},
-                tensorboard_log=None if tensorboard_log is None else str(tensorboard_log), device="cpu", verbose=0)
+def new_model(venv, settings: TrainSettings, tensorboard_log: Path | None = None) -> BaseAlgorithm:
+    """A fresh PPO (or DDPG) of ``settings`` on ``venv``, with ``settings.init_from``'s weights if given."""
+    tb = None if tensorboard_log is None else str(tensorboard_log)
+    if settings.algo == "ddpg":
+        n_actions = venv.action_space.shape[0]
+        noise = NormalActionNoise(np.zeros(n_actions), np.full(n_actions, settings.action_noise))
+        model = DDPG("MlpPolicy", venv, learning_rate=settings.learning_rate, buffer_size=settings.buffer_size,
+                     learning_starts=settings.learning_starts, batch_size=settings.batch_size, tau=settings.tau,
+                     gamma=settings.gamma, train_freq=1, gradient_steps=settings.gradient_steps, action_noise=noise,
+                     seed=settings.seed, policy_kwargs={"net_arch": list(settings.net_arch)}, tensorboard_log=tb,
+                     device="cpu", verbose=0)
+    else:
+        model = PPO("MlpPolicy", venv, n_steps=settings.n_steps, batch_size=settings.batch_size,
+                    n_epochs=settings.n_epochs, learning_rate=settings.learning_rate, gamma=settings.gamma,
+                    gae_lambda=settings.gae_lambda, ent_coef=settings.ent_coef, seed=settings.seed,
+                    policy_kwargs={"net_arch": list(settings.net_arch)}, tensorboard_log=tb, device="cpu", verbose=0)
     if settings.init_from:
         # load_policy: the shipped checkpoints are weights only, which PPO.load refuses
         grow_into(model, load_policy(settings.init_from))
     stamp_env_config(model, settings.extra)
     return model
+
+
+def load_model(run: Path, venv, settings: TrainSettings) -> BaseAlgorithm:
+    """The run's ``latest.zip`` on ``venv``, with this call's settings winning over the saved ones
+    (e.g. a lower learning rate to settle a policy that swings); a DDPG run gets its replay buffer back."""
+    if settings.algo == "ddpg":
+        model = DDPG.load(run / "latest.zip", env=venv, device="cpu",
+                          custom_objects={"learning_rate": settings.learning_rate, "batch_size": settings.batch_size,
+                                          "gradient_steps": settings.gradient_steps})
+        if (run / REPLAY).exists():
+            model.load_replay_buffer(run / REPLAY)
+        return model
+    return PPO.load(run / "latest.zip", env=venv, device="cpu",
+                    custom_objects={"learning_rate": settings.learning_rate, "ent_coef": settings.ent_coef,
+                                    "n_epochs": settings.n_epochs, "batch_size": settings.batch_size})
 
 
 def stage_env(current: Stage, settings: TrainSettings, tolerance: tuple[float, float], seed: int):
@@ -220,7 +289,7 @@ def stage_env(current: Stage, settings: TrainSettings, tolerance: tuple[float, f
     return venv
 
 
-def validate(model: PPO, current: Stage, settings: TrainSettings, tolerance) -> Evaluation:
+def validate(model: BaseAlgorithm, current: Stage, settings: TrainSettings, tolerance) -> Evaluation:
     """Success of ``model`` on the stage's validation sets at ``tolerance`` (m, rad)."""
     tol = {"distance": tolerance[0], "heading": tolerance[1]}
     config = {"max_steps": settings.max_steps, **current.env, **settings.extra, "goal_tolerance": tol}
@@ -231,6 +300,7 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
     """Train (or continue training) the run in ``run_dir`` (with ``TrainSettings()`` unless
     ``settings`` are given); returns its final state."""
     settings = TrainSettings() if settings is None else settings
+    settings.check()
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
@@ -248,14 +318,19 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
                  "stages": [], "settings": {k: v for k, v in vars(settings).items()}}
     # what defines the run's tasks and env stays as the run began: a resume may leave it out
     saved, defaults = state["settings"], TrainSettings()
-    for key in ("goal_bearing", "extra", "start_tolerance"):
-        if key in saved and saved[key] != getattr(settings, key):
+    for key in ("goal_bearing", "extra", "start_tolerance", "algo", "orientation"):
+        if key not in saved and key not in LEGACY_SETTINGS:
+            continue
+        was = saved.get(key, LEGACY_SETTINGS.get(key))
+        if was != getattr(settings, key):
             if getattr(settings, key) != getattr(defaults, key):
-                raise ValueError(f"{run} was started with {key} = {saved[key]!r}; this call asks for "
+                raise ValueError(f"{run} was started with {key} = {was!r}; this call asks for "
                                  f"{getattr(settings, key)!r}. Start a new run folder to change it.")
-            settings = dataclasses.replace(settings, **{key: saved[key]})
+            settings = dataclasses.replace(settings, **{key: was})
+    settings.check()  # again: the run's own algorithm may have come from its state
     # the run keeps the tolerance schedule it started with, even if TOLERANCES changes later
-    tolerances = [tuple(t) for t in state.setdefault("tolerances", [list(t) for t in TOLERANCES])]
+    tolerances = [tuple(t) for t in state.setdefault(
+        "tolerances", [list(t) for t in tolerance_schedule(settings.orientation)])]
     first = start_index(tolerances, settings.start_tolerance)
     if not state["history"] and state["timesteps"] == 0:
         state["tolerance"] = first
@@ -266,11 +341,8 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
         venv = stage_env(current, settings, tolerance, settings.seed + state["timesteps"])
         if model is None:
             if model_path.exists():
-                # the settings of this call win over the saved ones (e.g. a lower learning rate to settle a
-                # policy that swings); each such resume is recorded in state["resumes"]
-                model = PPO.load(model_path, env=venv, device="cpu",
-                                 custom_objects={"learning_rate": settings.learning_rate, "ent_coef": settings.ent_coef,
-                                                 "n_epochs": settings.n_epochs, "batch_size": settings.batch_size})
+                # each resume with this call's settings is recorded in state["resumes"]
+                model = load_model(run, venv, settings)
                 stamp_env_config(model, settings.extra)  # a checkpoint saved before models carried it
                 state.setdefault("resumes", []).append(
                     {"timesteps": state["timesteps"], "learning_rate": settings.learning_rate,
@@ -289,12 +361,12 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
             for p in frozen:
                 p.requires_grad_(False)
             warmup = settings.critic_warmup - state["timesteps"]
-            model.learn(warmup, reset_num_timesteps=False, tb_log_name="ppo",
+            model.learn(warmup, reset_num_timesteps=False, tb_log_name=settings.algo,
                         callback=_Progress(warmup, f"{current.name} critic warm-up"))
             for p in frozen:
                 p.requires_grad_(True)
             state.setdefault("critic_warmup", int(model.num_timesteps))
-        model.learn(settings.eval_every, reset_num_timesteps=False, tb_log_name="ppo",
+        model.learn(settings.eval_every, reset_num_timesteps=False, tb_log_name=settings.algo,
                     callback=_Progress(settings.eval_every, f"{current.name} tol {tolerance[0]:g} m"))
         state["timesteps"] = int(model.num_timesteps)
         result = validate(model, current, settings, tolerance)
@@ -395,10 +467,14 @@ def _mean(buffer, key: str):
     return float(np.mean(values)) if values else None
 
 
-def _save(model: PPO, state: dict, run: Path) -> None:
-    """Model first, then state: an interruption between them repeats at most one interval."""
+def _save(model: BaseAlgorithm, state: dict, run: Path) -> None:
+    """Model (and a DDPG's replay buffer) first, then state: an interruption between them repeats
+    at most one interval."""
     tmp = run / "latest.tmp.zip"
     model.save(tmp)
     tmp.replace(run / "latest.zip")
+    if isinstance(model, DDPG):
+        model.save_replay_buffer(run / "replay.tmp.pkl")
+        (run / "replay.tmp.pkl").replace(run / REPLAY)
     (run / "state.json.tmp").write_text(json.dumps(state, indent=2, default=str))
     (run / "state.json.tmp").replace(run / "state.json")

@@ -30,6 +30,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import ddpg_table
 import dynamic_maps
 import paper
 import static_maps
@@ -159,8 +160,8 @@ def section(results: paper.Results, sweeps: tuple[Sweep, ...], figures: tuple[Pa
         f"From the results files in `{shown(results.folder)}` alone, on {time.strftime('%Y-%m-%d')} "
         f"(`benchmarks/reproduce.py --report-only` regenerates this section; the formulas are "
         f"`benchmarks/paper.py`'s). "
-        f"The paper's table of its DDPG agents (RL-RRT's learned steer in four setups) is left out: RL-RRT is not "
-        f"built here, so there are no runs of it; its rows of the static table show the paper's numbers only.\n\n"
+        f"RL-RRT (`rl-rrt`: POLAMP-RRT's search with a DDPG steer) needs trained DDPG agents; without its sweep its "
+        f"rows of the static table show the paper's numbers only.\n\n"
         f"### The static maps (the paper's table, in its layout)\n\n"
         f"Each cell is ours / the paper's. SR is in % of the queries (absolute, as in the paper, whose POLAMP-RRT "
         f"solved 100 %); TTR, samples (both averaged over the successes) and time (the mean runtime of all queries) "
@@ -172,6 +173,11 @@ def section(results: paper.Results, sweeps: tuple[Sweep, ...], figures: tuple[Pa
         f"{paper.PAPER_SR_LINE:g} % up to {paper.PAPER_SR_UP_TO} moving cars (the dotted line). TTR and samples "
         f"average the successes. Figure: `{shown(figures[1])}`.\n\n"
         f"{paper.dynamic_table(results)}\n\n"
+        f"### The paper's DDPG agents (RL-RRT's learned steer in four setups)\n\n"
+        f"SB3 DDPG on POLAMP's curriculum (`polamp train --algo ddpg`), each agent's best checkpoint on its stage's "
+        f"240 validation tasks at {ddpg_table.TOLERANCE:g} m, from `{shown(results.folder / ddpg_table.RESULTS.name)}` "
+        f"(`python benchmarks/ddpg_table.py` evaluates the trained ones; its section lists the training commands).\n\n"
+        f"{ddpg_table.table(ddpg_table.read(results.folder / ddpg_table.RESULTS.name))}\n\n"
         f"Results files:\n\n{files}{todo}\n")
 
 

@@ -13,7 +13,7 @@ import importlib
 
 _EXPORTS = {
     "plan": "planners.api", "settings_for": "planners.api", "PLANNERS": "planners.api", "WAIT": "planners.api",
-    "uses_policy": "planners.api",
+    "uses_policy": "planners.api", "check_policy": "planners.api",
     "Problem": "planners.problem", "PlanningError": "planners.problem", "PlanResult": "planners.result",
     "policy_net": "planners.search", "env_config_for": "planners.search",
 }

@@ -15,11 +15,13 @@ from planners.astar_cmp import AStarCMP
 from planners.ompl_support import OMPLPlanner
 from planners.problem import PlanningError, Problem
 from planners.result import PlanResult
+from planners.rl_rrt import RLRRT
 from planners.rrt import POLAMPRRT
 from planners.rrt_baselines import RRTDWA, RRTES
 from planners.rrtx_dubins import RRTXDubins
-from planners.search import PolicyLike, Search, SearchSettings, Steer
+from planners.search import PolicyLike, Search, SearchSettings, Steer, check_algo
 from planners.sst import SST
+from planners.steer import PolicyNet
 
 WAIT = 2.0  # s: how long the "+wait" forms stand still before a steer, unless told otherwise
 
@@ -28,7 +30,9 @@ WAIT = 2.0  # s: how long the "+wait" forms stand still before a steer, unless t
 # "astar-cmp" is the paper's A*-CMP baseline: it drives its own primitives (no policy, no steer);
 # "rrt-es" and "rrt-dwa" are its RRT-ES and RRT-DWA: POLAMP-RRT with a classical controller as
 # its steer (they refuse a policy and a steer); "sst" and "rrtx-dubins" are its SST* and
-# RRTX-Dubins, OMPL's planners with the car model (they too refuse a policy; OMPL is the "ompl" extra)
+# RRTX-Dubins, OMPL's planners with the car model (they too refuse a policy; OMPL is the "ompl" extra);
+# "rl-rrt" is its RL-RRT: POLAMP-RRT's search steered by a DDPG policy (it takes only DDPG policies,
+# the POLAMP planners only PPO ones)
 PLANNERS: dict[str, tuple[type[Search] | type[AStarCMP] | type[OMPLPlanner], dict]] = {
     "rrt": (POLAMPRRT, {}),
     "astar": (POLAMPAStar, {}),
@@ -37,6 +41,7 @@ PLANNERS: dict[str, tuple[type[Search] | type[AStarCMP] | type[OMPLPlanner], dic
     "astar-cmp": (AStarCMP, {}),
     "rrt-es": (RRTES, {}),
     "rrt-dwa": (RRTDWA, {}),
+    "rl-rrt": (RLRRT, {}),
     "sst": (SST, {}),
     "rrtx-dubins": (RRTXDubins, {}),
 }
@@ -67,12 +72,28 @@ def uses_policy(planner: str) -> bool:
     return bool(getattr(PLANNERS[planner][0], "takes_policy", True)) if planner in PLANNERS else True
 
 
+def check_policy(planner: str, policy: PolicyNet | None) -> None:
+    """Refuse, before a problem is built, what the named planner would refuse of ``policy``: None
+    where it has no default policy (RL-RRT: none is shipped), or a policy of another algorithm."""
+    search = PLANNERS[planner][0]
+    wanted = getattr(search, "policy_algo", None)
+    if wanted is None or not uses_policy(planner):
+        return
+    if policy is None:
+        if wanted != "ppo":
+            raise PlanningError(f"{planner} steers with a {wanted.upper()} policy and none is shipped: give a "
+                                f"checkpoint (--checkpoint X.zip), trained with polamp train --algo {wanted}")
+        return
+    check_algo(search.name, wanted, policy)
+
+
 def plan(problem: Problem, planner: str = "rrt", policy: PolicyLike = None, steer: Steer | None = None,
          **settings) -> PlanResult:
     """Plan ``problem`` with the named planner (a key of ``PLANNERS``).
 
     ``policy`` is a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the shipped
-    static-stage policy); or pass ``steer``, a ready object with RLSteer's interface, instead
+    static-stage policy; "rl-rrt" needs a DDPG one and has no default); or pass ``steer``, a
+    ready object with RLSteer's interface, instead
     ("astar-cmp" ignores the policy and refuses a steer; "rrt-es" and "rrt-dwa" refuse both: see
     ``uses_policy``).
     ``settings`` are the planner's settings fields (RRTSettings, AStarSettings, CMPSettings,

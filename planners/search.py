@@ -30,8 +30,8 @@ from scenarios.kinematics import wrap_angle
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
 
-# what a planner takes as its policy: a PolicyNet, an SB3 PPO model, a checkpoint path, or None
-# for the shipped static-stage policy
+# what a planner takes as its policy: a PolicyNet, an SB3 PPO (RL-RRT: DDPG) model, a checkpoint
+# path, or None for the shipped static-stage policy
 PolicyLike = Union[PolicyNet, "BaseAlgorithm", str, Path, None]
 
 
@@ -66,6 +66,15 @@ def policy_net(policy: PolicyLike = None) -> PolicyNet:
         return PolicyNet(policy)
     raise PlanningError("policy must be a PolicyNet, an SB3 PPO model, a checkpoint path or None (the shipped "
                         f"static-stage policy), got {type(policy).__name__} {_short(policy)}")
+
+
+def check_algo(planner: str, wanted: str, net: PolicyNet) -> None:
+    """Refuse a policy of another algorithm than the planner's: a DDPG policy in POLAMP-RRT is
+    the paper's RL-RRT, and results named after one planner must not come from the other."""
+    if net.algo != wanted:
+        other = {"ppo": "the POLAMP planners (rrt, astar and their +wait forms)", "ddpg": "rl-rrt (RL-RRT)"}
+        raise PlanningError(f"{planner} steers with a {wanted.upper()} policy; this is a {net.algo.upper()} "
+                            f"policy: plan it with {other.get(net.algo, 'another planner')}")
 
 
 def env_config_for(policy: PolicyNet) -> dict:
@@ -274,6 +283,8 @@ class Search(ABC):
     name = "search"
     settings_type: ClassVar[type[SearchSettings]] = SearchSettings
     takes_policy: ClassVar[bool] = True  # False: it builds its own steer (``make_steer``) without one
+    # the algorithm of the policies it steers with: POLAMP's planners PPO, RL-RRT DDPG (``PolicyNet.algo``)
+    policy_algo: ClassVar[str] = "ppo"
 
     def __init__(self, problem: Problem, policy: PolicyLike = None, settings: SearchSettings | None = None, *,
                  steer: Steer | None = None) -> None:
@@ -303,8 +314,9 @@ class Search(ABC):
     def make_steer(self, policy: PolicyLike) -> Steer:
         """The search's own steer when it is given none: RL-Steer with ``policy`` (a baseline
         with a classical controller builds that instead)."""
-        s = self.settings
-        return RLSteer(policy_net(policy), self.problem, s.tolerance, s.steer_steps)
+        s, net = self.settings, policy_net(policy)
+        check_algo(self.name, self.policy_algo, net)
+        return RLSteer(net, self.problem, s.tolerance, s.steer_steps)
 
     # ------------------------------------------------------------ shared steps
     def out_of_time(self) -> bool:

@@ -34,7 +34,8 @@ _ACTIVATIONS = {"Tanh": 0, "ReLU": 1}
 
 
 class PolicyNet:
-    """The deterministic action of an SB3 PPO ``MlpPolicy`` as plain arrays.
+    """The deterministic action of an SB3 ``MlpPolicy`` as plain arrays: PPO's Gaussian mean, or
+    DDPG's actor (an MLP ending in tanh; the paper's RL-RRT steers with it). ``algo`` says which.
 
     ``act(obs)`` equals ``model.predict(obs, deterministic=True)`` (the tests hold it to 1e-5);
     the steer runs the same layers inside its compiled loop.
@@ -44,13 +45,27 @@ class PolicyNet:
         import torch.nn as nn
         from stable_baselines3.common.torch_layers import FlattenExtractor
 
+        from agents.policy import algo_of
+
+        self.algo = algo_of(model)
+        if self.algo is None:
+            raise PlanningError(f"RL-Steer runs SB3 PPO and DDPG policies, not {type(model).__name__}")
         policy = model.policy
-        if not isinstance(getattr(policy, "pi_features_extractor", policy.features_extractor), FlattenExtractor):
+        if self.algo == "ddpg":
+            actor = policy.actor
+            extractor, layers = actor.features_extractor, list(actor.mu)
+            # predict() maps the actor's [-1, 1] to the action space; the steer's actions are [-1, 1]
+            space = model.action_space
+            if not (np.allclose(space.low, -1.0) and np.allclose(space.high, 1.0)):
+                raise PlanningError(f"RL-Steer needs a DDPG policy acting in [-1, 1], this one acts in {space}")
+        else:
+            extractor = getattr(policy, "pi_features_extractor", policy.features_extractor)
+            if getattr(policy, "squash_output", False):
+                raise PlanningError("RL-Steer needs a Gaussian PPO policy without squashed output")
+            layers = [m for m in policy.mlp_extractor.policy_net] + [policy.action_net]
+        if not isinstance(extractor, FlattenExtractor):
             raise PlanningError("RL-Steer needs an MlpPolicy (flat observation); this checkpoint has "
-                                f"{type(policy.features_extractor).__name__}")
-        if getattr(policy, "squash_output", False):
-            raise PlanningError("RL-Steer needs a Gaussian PPO policy without squashed output")
-        layers = [m for m in policy.mlp_extractor.policy_net] + [policy.action_net]
+                                f"{type(extractor).__name__}")
         weights, biases, activations = [], [], []
         for module in layers:
             if isinstance(module, nn.Linear):

@@ -1,11 +1,11 @@
 """``polamp``: one console command with sub-commands.
 
     polamp video [--out episode.mp4] [--seed 0] [--scene NAME] [--steps 300]
-    polamp train [--run runs/polamp] [--stages empty,static,dynamic] ...
+    polamp train [--run runs/polamp] [--stages empty,static,dynamic] [--algo ppo|ddpg] [--no-orientation] ...
     polamp train --seeds 0,1,2 [--backend local|ray] [--ray-address auto] --run runs/x   # runs/x/seed-<k>
     polamp evaluate [--checkpoint X.zip] [--tasks fragment0-val,...] [--json out.json]
     polamp plan [--map map2] [--npcs 20] [--task 0]
-                [--planner rrt|astar|rrt+wait|astar+wait|astar-cmp|rrt-es|rrt-dwa|sst|rrtx-dubins] [--out plan]
+                [--planner rrt|astar|rrt+wait|astar+wait|astar-cmp|rrt-es|rrt-dwa|rl-rrt|sst|rrtx-dubins] [--out plan]
     polamp reproduce [--smoke] [--report-only] [--out DIR] [--results DIR] [--sweeps NAMES]
 """
 
@@ -46,7 +46,10 @@ def _train(args: argparse.Namespace) -> int:
                              extra=json.loads(args.env_config), gamma=args.gamma, ent_coef=args.ent_coef,
                              normalize_reward=args.normalize_reward, goal_bearing=math.radians(args.goal_bearing),
                              init_from=None if args.init_from is None else str(args.init_from),
-                             critic_warmup=args.critic_warmup, start_tolerance=args.start_tolerance)
+                             critic_warmup=args.critic_warmup, start_tolerance=args.start_tolerance,
+                             algo=args.algo, orientation=not args.no_orientation, buffer_size=args.buffer_size,
+                             learning_starts=args.learning_starts, gradient_steps=args.gradient_steps,
+                             action_noise=args.action_noise)
     if args.seeds is None:
         if args.backend != "local" or args.ray_address is not None:
             print("polamp train: --backend and --ray-address go with --seeds (one run folder per seed)",
@@ -122,7 +125,16 @@ def _ship(args: argparse.Namespace) -> int:
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from planners import PlanningError, Problem, env_config_for, plan, policy_net, settings_for, uses_policy
+    from planners import (
+        PlanningError,
+        Problem,
+        check_policy,
+        env_config_for,
+        plan,
+        policy_net,
+        settings_for,
+        uses_policy,
+    )
 
     scene = args.map if args.npcs is None else f"{args.map}-dyn-{args.npcs}"
     settings = dict(seed=args.seed, time_limit=args.time_limit, progress=True)
@@ -133,7 +145,10 @@ def _plan(args: argparse.Namespace) -> int:
     try:  # everything that can be refused is, before the (long) search
         tolerance = getattr(settings_for(args.planner, **settings), "tolerance", (0.5, math.pi / 18))
         if uses_policy(args.planner):
+            if args.checkpoint is None:
+                check_policy(args.planner, None)  # rl-rrt has no shipped policy
             policy = policy_net(args.checkpoint)
+            check_policy(args.planner, policy)
             problem = Problem.from_scene(scene, args.task, config=env_config_for(policy))
         elif args.checkpoint is not None:
             raise PlanningError(f"{args.planner} steers with its own controller; it takes no --checkpoint")
@@ -196,7 +211,11 @@ def main(argv: list[str] | None = None) -> int:
     video.add_argument("--steps", type=int, default=300, help="episode step limit")
     video.set_defaults(handler=_video)
 
-    train = sub.add_parser("train", help="curriculum-train the PPO steering policy (rerun to resume)")
+    train = sub.add_parser("train", help="curriculum-train the PPO (or DDPG) steering policy (rerun to resume)")
+    train.add_argument("--algo", choices=("ppo", "ddpg"), default="ppo",
+                       help="ppo (POLAMP's, default) or ddpg (the paper's RL-RRT baseline)")
+    train.add_argument("--no-orientation", action="store_true",
+                       help="success ignores the goal's heading (the paper's w/o-theta DDPG agents)")
     train.add_argument("--run", type=Path, default=Path("runs/polamp"), help="run folder (checkpoints, logs)")
     train.add_argument("--stages", default="empty,static,dynamic")
     train.add_argument("--envs", type=int, default=128)
@@ -221,6 +240,12 @@ def main(argv: list[str] | None = None) -> int:
                        help="empty stage: goals within this many degrees of the start heading (180: all around)")
     train.add_argument("--env-config", default="{}",
                        help='JSON env config for training, e.g. {"reward_weights": [...]}')
+    train.add_argument("--buffer-size", type=int, default=300_000, help="DDPG: replay buffer, transitions")
+    train.add_argument("--learning-starts", type=int, default=10_000, help="DDPG: random steps before learning")
+    train.add_argument("--gradient-steps", type=int, default=16,
+                       help="DDPG: gradient steps per vec-env step (of --envs transitions)")
+    train.add_argument("--action-noise", type=float, default=0.1,
+                       help="DDPG: std of the Gaussian exploration noise on the [-1, 1] actions")
     train.add_argument("--seeds", default=None,
                        help="comma-separated, e.g. 0,1,2: one run per seed in RUN/seed-<k> (each resumable as a "
                             "single run; --seed is then unused)")
@@ -281,14 +306,16 @@ def main(argv: list[str] | None = None) -> int:
     plan.add_argument("--planner", default="rrt",
                       help="rrt or astar (the paper's), rrt+wait or astar+wait (may stand 2 s among moving cars), "
                            "astar-cmp (the paper's A*-CMP baseline: no policy), rrt-es and rrt-dwa (its RRT-ES and "
-                           "RRT-DWA baselines: RRT with a classical steer, no policy), sst and rrtx-dubins (its SST* "
+                           "RRT-DWA baselines: RRT with a classical steer, no policy), rl-rrt (its RL-RRT: RRT with a "
+                           "DDPG policy, --checkpoint required), sst and rrtx-dubins (its SST* "
                            "and RRTX-Dubins baselines on OMPL: pip install \"polamp[ompl]\"; no policy)")
     plan.add_argument("--wait", type=float, default=None,
                       help="among moving cars, let the planner stop and stand this many seconds before a steer "
                            "(default: 0 for rrt and astar, the paper's planners; 2 for the +wait forms)")
     plan.add_argument("--seed", type=int, default=0)
     plan.add_argument("--checkpoint", type=Path, default=None,
-                      help="SB3 .zip (default: the shipped static-stage policy, polamp_ppo_static.zip)")
+                      help="SB3 .zip (default: the shipped static-stage policy, polamp_ppo_static.zip; rl-rrt "
+                           "needs a DDPG one)")
     plan.add_argument("--time-limit", type=float, default=60.0, help="seconds of search")
     plan.add_argument("--max-samples", type=int, default=None,
                       help="N_max (default: the planner's own: 1500 for rrt, 3000 for rrt-es and sst, 100000 for "

@@ -43,7 +43,8 @@ def test_smoke_writes_the_three_artefacts_and_nothing_of_the_repository(tmp_path
     for m in ("map2", "map3"):
         for metric in ("SR, % (queries)", "TTR, s", "samples"):
             assert f"| {m} | POLAMP-RRT | {metric} |" in text and f"| {m} | A*-CMP | {metric} |" in text
-    assert "DDPG" in text and "| Agent |" not in text  # left out, and said so
+    # the DDPG table: the paper's SR beside ours, none in the scratch results
+    assert "| pi^st_w/o-theta | no | no | - | 99 | " in text and "| pi^dyn_w-theta | yes | yes | - | 22 | " in text
 
     # --report-only regenerates the same section from the scratch results without planning
     again = subprocess.run([sys.executable, str(BENCHMARKS / "reproduce.py"), "--smoke", "--report-only", "--out",

@@ -1,0 +1,213 @@
+"""The RL-RRT baseline: DDPG training on the PPO curriculum (resumable, an old PPO run still
+resumes as PPO), DDPG checkpoints loaded full and weights only, RL-Steer running a DDPG actor
+exactly as SB3 predicts it, and the "rl-rrt" planner: it plans with a DDPG policy and refuses a
+PPO one (and POLAMP's planners a DDPG one)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3 import DDPG, PPO
+
+import polamp_env.config as env_config
+from agents.policy import STATIC, load_policy, write_weights_only
+from agents.train import TrainSettings, train
+from planners import PlanningError, Problem, plan
+from planners.search import verify_trajectory
+from planners.steer import PolicyNet
+from polamp_env.batched import BatchedParkingEnv
+from polamp_env.config import FEATURES
+from polamp_env.sb3 import PolampVecEnv
+from scenarios.scene import Box, Scene
+
+N_BEAMS = 39
+DX, DY, GAMMA = (N_BEAMS + FEATURES.index(k) for k in ("dx", "dy", "gamma"))
+QUIET = {"log": lambda *a: None}
+
+
+def ddpg_model(seed: int = 0) -> DDPG:
+    """A fresh DDPG on the env's spaces (its replay buffer one transition: it is never trained)."""
+    env = PolampVecEnv(BatchedParkingEnv(1, {}))
+    return DDPG("MlpPolicy", env, buffer_size=1, seed=seed, device="cpu", policy_kwargs={"net_arch": [256, 256]})
+
+
+def scripted_ddpg() -> DDPG:
+    """A DDPG actor with hand-set weights: full throttle towards a goal ahead (a = tanh(5 dx)) and
+    steering onto it (omega = tanh(5 dy - 3 gamma)), through its ReLU layers as +/- halves."""
+    model = ddpg_model()
+    first, second, last = (m for m in model.policy.actor.mu if isinstance(m, torch.nn.Linear))
+    with torch.no_grad():
+        for layer in (first, second, last):
+            layer.weight.zero_()
+            layer.bias.zero_()
+        first.weight[0, DX], first.weight[1, DX] = 1.0, -1.0
+        first.weight[2, DY], first.weight[2, GAMMA] = 5.0, -3.0
+        first.weight[3, DY], first.weight[3, GAMMA] = -5.0, 3.0
+        for k in range(4):
+            second.weight[k, k] = 1.0
+        last.weight[0, 0], last.weight[0, 1] = 5.0, -5.0
+        last.weight[1, 2], last.weight[1, 3] = 1.0, -1.0
+    return model
+
+
+# ------------------------------------------------------------- the steer
+def test_policy_net_runs_a_ddpg_actor_as_predict_does(rng):
+    model = ddpg_model(seed=3)
+    with torch.no_grad():  # larger weights than SB3's initialisation, so the tanh saturates somewhere
+        for m in model.policy.actor.mu:
+            if isinstance(m, torch.nn.Linear):
+                m.weight.mul_(4.0)
+    net = PolicyNet(model)
+    assert net.algo == "ddpg" and list(net.activations) == [1, 1, 0]  # ReLU, ReLU, Tanh
+    obs = rng.uniform(-1, 1, (64, 49)).astype(np.float32)
+    obs[:, :N_BEAMS] = rng.uniform(0, 1, (64, N_BEAMS))
+    expected = model.predict(obs, deterministic=True)[0]
+    assert np.abs(expected).max() > 0.9  # the saturated range is exercised
+    np.testing.assert_allclose(net.act(obs), expected, atol=1e-5)
+    assert PolicyNet(load_policy(STATIC)).algo == "ppo"
+
+
+def test_the_scripted_actor_does_what_its_weights_say():
+    obs = np.zeros((3, 49), dtype=np.float32)
+    obs[:, DX] = [1.0, 1.0, -0.2]
+    obs[:, DY] = [0.0, 0.2, 0.0]
+    act = PolicyNet(scripted_ddpg()).act(obs)
+    np.testing.assert_allclose(act, [[math.tanh(5.0), 0.0], [math.tanh(5.0), math.tanh(1.0)],
+                                     [math.tanh(-1.0), 0.0]], atol=1e-6)
+
+
+# ------------------------------------------------------------- checkpoints
+def test_ddpg_checkpoints_load_full_and_weights_only(tmp_path, rng):
+    model = ddpg_model(seed=1)
+    model.save(tmp_path / "full.zip")
+    write_weights_only(tmp_path / "full.zip", tmp_path / "weights.zip")
+    spaces = env_config.spaces(env_config.default_config())
+    obs = rng.uniform(0, 1, (8, 49)).astype(np.float32)
+    for name in ("full.zip", "weights.zip"):
+        loaded = load_policy(tmp_path / name, *spaces)
+        assert type(loaded) is DDPG
+        np.testing.assert_array_equal(loaded.predict(obs)[0], model.predict(obs)[0])
+    import zipfile
+
+    with zipfile.ZipFile(tmp_path / "weights.zip") as z:
+        assert not [n for n in z.namelist() if n.endswith(".optimizer.pth")]
+
+
+# ------------------------------------------------------------- training
+TINY = dict(n_envs=8, batch_size=64, eval_every=512, stage_budget=512, stages=("empty",), n_empty_tasks=200,
+            learning_starts=256, buffer_size=2000, gradient_steps=2)
+
+
+def test_a_tiny_ddpg_run_resumes_with_its_replay_buffer(tmp_path):
+    settings = TrainSettings(algo="ddpg", orientation=False, **TINY)
+    state = train(tmp_path / "run", settings, **QUIET)
+    assert state["timesteps"] >= 512 and state["settings"]["algo"] == "ddpg"
+    assert all(t[1] == math.pi for t in state["tolerances"])  # no heading in any tolerance step
+    written = {p.name for p in (tmp_path / "run").iterdir()}
+    assert {"latest.zip", "replay.pkl", "best-empty.zip", "state.json"} <= written
+    model = load_policy(tmp_path / "run" / "latest.zip")
+    assert type(model) is DDPG and model.polamp_env_config == {}
+    # resumed with the default algo and orientation: the run's own (ddpg, no heading) win
+    more = TrainSettings(**{**TINY, "stage_budget": 1024})
+    state2 = train(tmp_path / "run", more, **QUIET)
+    assert state2["timesteps"] >= 1024 and len(state2["history"]) == 2 and state2["resumes"]
+    assert type(load_policy(tmp_path / "run" / "latest.zip")) is DDPG
+
+
+def test_an_old_state_without_the_algo_resumes_as_ppo(tmp_path):
+    """A run begun before ``algo`` existed: its state.json lacks it, and it must go on as PPO."""
+    ppo = dict(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512, stages=("empty",),
+               n_empty_tasks=200)
+    train(tmp_path / "run", TrainSettings(**ppo), **QUIET)
+    path = tmp_path / "run" / "state.json"
+    state = json.loads(path.read_text())
+    for key in ("algo", "orientation", "buffer_size", "learning_starts", "tau", "action_noise", "gradient_steps"):
+        del state["settings"][key]
+    path.write_text(json.dumps(state))
+    with pytest.raises(ValueError, match="was started with algo = 'ppo'; this call asks for 'ddpg'"):
+        train(tmp_path / "run", TrainSettings(**{**ppo, "algo": "ddpg", "stage_budget": 1024}), **QUIET)
+    with pytest.raises(ValueError, match="was started with orientation = True; this call asks for False"):
+        train(tmp_path / "run", TrainSettings(**{**ppo, "orientation": False, "stage_budget": 1024}), **QUIET)
+    state = train(tmp_path / "run", TrainSettings(**{**ppo, "stage_budget": 1024}), **QUIET)
+    assert state["timesteps"] >= 1024 and type(load_policy(tmp_path / "run" / "latest.zip")) is PPO
+
+
+def test_bad_training_settings_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="unknown algo 'sac'"):
+        train(tmp_path / "a", TrainSettings(algo="sac"), **QUIET)
+    with pytest.raises(ValueError, match="critic_warmup freezes PPO's actor"):
+        train(tmp_path / "b", TrainSettings(algo="ddpg", critic_warmup=100), **QUIET)
+    with pytest.raises(ValueError, match="DDPG needs buffer_size > 0"):
+        train(tmp_path / "c", TrainSettings(algo="ddpg", gradient_steps=0), **QUIET)
+    assert not (tmp_path / "a" / "state.json").exists()
+
+
+# ------------------------------------------------------------- the planner
+OPEN = Scene("open", (70.0, 30.0))
+# the goal inside a closed box: no way in
+PEN = Scene("pen", (70.0, 40.0), boxes=(Box(60.0, 24.0, 0.0, 10.0, 1.0), Box(60.0, 16.0, 0.0, 10.0, 1.0),
+                                        Box(55.5, 20.0, 0.0, 1.0, 7.0), Box(64.5, 20.0, 0.0, 1.0, 7.0)))
+
+
+@pytest.fixture(scope="module")
+def scripted() -> PolicyNet:
+    return PolicyNet(scripted_ddpg())
+
+
+def test_rl_rrt_drives_a_scripted_actor_to_a_goal_straight_ahead(scripted):
+    """20 m straight ahead, within D: the first goal attempt is the plan. The actor floors it
+    (5 m/s^2 to the 4 m/s cap: 1.6 m in 0.8 s, then 0.4 m a step), so it passes within 0.5 m
+    of the goal after 5.4 s, on the line y = 15, heading 0."""
+    problem = Problem(OPEN, [10.0, 15.0, 0.0], [30.0, 15.0, 0.0])
+    result = plan(problem, "rl-rrt", scripted, seed=0, time_limit=20)
+    assert result.success and result.planner == "RL-RRT", result.message
+    traj = result.trajectory
+    assert verify_trajectory(traj, problem).ok
+    assert np.abs(traj[:, 2] - 15.0).max() < 1e-6 and np.abs(traj[:, 3]).max() < 1e-9
+    assert result.time_to_reach == pytest.approx(5.4, abs=0.15) and result.samples == 0
+    assert abs(traj[-1, 1] - 30.0) <= 0.5
+
+
+def test_rl_rrt_grows_a_tree_to_a_far_goal_or_fails_cleanly(scripted):
+    far = Problem(OPEN, [5.0, 15.0, 0.0], [60.0, 15.0, 0.0])  # 55 m: beyond D, so the tree must grow
+    result = plan(far, "rl-rrt", scripted, seed=0, time_limit=30, max_samples=200)
+    assert result.success, result.message
+    assert result.samples >= 1 and verify_trajectory(result.trajectory, far).ok
+    penned = plan(Problem(PEN, [8.0, 20.0, 0.0], [60.0, 20.0, 0.0]), "rl-rrt", scripted, max_samples=20,
+                  time_limit=10)
+    assert not penned.success and penned.trajectory.shape == (0, 8)
+    assert "sample limit" in penned.message or "time budget" in penned.message
+
+
+def test_each_planner_takes_only_its_algorithm(scripted, tmp_path):
+    problem = Problem(OPEN, [10.0, 15.0, 0.0], [30.0, 15.0, 0.0])
+    with pytest.raises(PlanningError, match="RL-RRT steers with a DDPG policy; this is a PPO policy: plan it with "
+                                            r"the POLAMP planners"):
+        plan(problem, "rl-rrt", STATIC)
+    with pytest.raises(PlanningError, match="RL-RRT steers with a DDPG policy and none is shipped"):
+        plan(problem, "rl-rrt")
+    for planner in ("rrt", "astar", "rrt+wait"):
+        with pytest.raises(PlanningError, match=r"steers with a PPO policy; this is a DDPG policy: plan it with "
+                                                r"rl-rrt"):
+            plan(problem, planner, scripted)
+    with pytest.raises(PlanningError, match="unknown setting 'k_rho' for rl-rrt"):
+        plan(problem, "rl-rrt", scripted, k_rho=1.0)
+    with pytest.raises(PlanningError, match="^max_samples must be a whole number >= 0, got -1"):
+        plan(problem, "rl-rrt", scripted, max_samples=-1)
+
+
+def test_the_cli_asks_rl_rrt_for_a_ddpg_checkpoint(tmp_path, capsys):
+    from polamp.cli import main
+
+    out = str(tmp_path / "p")
+    assert main(["plan", "--planner", "rl-rrt", "--out", out]) == 2
+    assert "rl-rrt steers with a DDPG policy and none is shipped: give a checkpoint" in capsys.readouterr().err
+    assert main(["plan", "--planner", "rl-rrt", "--checkpoint", str(STATIC), "--out", out]) == 2
+    assert "RL-RRT steers with a DDPG policy; this is a PPO policy" in capsys.readouterr().err
+    scripted_ddpg().save(tmp_path / "ddpg.zip")
+    assert main(["plan", "--planner", "rrt", "--checkpoint", str(tmp_path / "ddpg.zip"), "--out", out]) == 2
+    assert "POLAMP-RRT steers with a PPO policy; this is a DDPG policy" in capsys.readouterr().err
