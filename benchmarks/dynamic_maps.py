@@ -2,7 +2,8 @@
 the number of NPCs (the paper's dynamic figure), as a table and a PNG; A*-CMP, the paper's
 strongest baseline, on the same tasks with ``--planners astar-cmp``; its RRT-ES, RRT-DWA, SST*
 and RRTX-Dubins baselines with ``--planners rrt-es,rrt-dwa,sst,rrtx-dubins`` (``--repeats`` seeds
-per task, as RRT; SST* and RRTX-Dubins need the ``ompl`` extra).
+per task, as RRT; SST* and RRTX-Dubins need the ``ompl`` extra); RL-RRT with ``--planners rl-rrt
+--checkpoint`` a DDPG checkpoint.
 
     python benchmarks/dynamic_maps.py [--repeats 10] [--wait-repeats 3] [--counts 0,10,...,70]
     python benchmarks/dynamic_maps.py --planners astar-cmp --time-limit 20
@@ -25,9 +26,10 @@ from static_maps import cmp_note, selection
 MAPS = ("map2", "map3")
 PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("rrt+wait", "POLAMP-RRT + 2 s wait"),
             ("astar+wait", "POLAMP-A* + 2 s wait"), ("astar-cmp", "A*-CMP"), ("rrt-es", "RRT-ES"),
-            ("rrt-dwa", "RRT-DWA"), ("sst", "SST*"), ("rrtx-dubins", "RRTX-Dubins"))
+            ("rrt-dwa", "RRT-DWA"), ("rl-rrt", "RL-RRT"), ("sst", "SST*"), ("rrtx-dubins", "RRTX-Dubins"))
 DEFAULT = ("rrt", "astar", "rrt+wait", "astar+wait")
-BASELINES = ("rrt-es", "rrt-dwa", "sst", "rrtx-dubins")  # randomised: --repeats seeds per task, as RRT
+# randomised: --repeats seeds per task, as RRT
+BASELINES = ("rrt-es", "rrt-dwa", "rl-rrt", "sst", "rrtx-dubins")
 
 
 def main() -> None:

@@ -27,7 +27,17 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from planners import PLANNERS, PlanningError, Problem, env_config_for, plan, policy_net, settings_for, uses_policy
+from planners import (
+    PLANNERS,
+    PlanningError,
+    Problem,
+    check_policy,
+    env_config_for,
+    plan,
+    policy_net,
+    settings_for,
+    uses_policy,
+)
 from polamp.ray_backend import BACKENDS, RayMissing, completed, connect, plan_query_task, require_ray
 from report import BENCHMARKS_MD, ROOT
 
@@ -149,7 +159,10 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
     # one results file (each appends whole lines)
     todo = [q for i, (q, k) in enumerate(zip(queries, keys)) if run and k not in done and i % shard[1] == shard[0]]
     if todo:
-        _policy(checkpoint, made["checkpoint"])  # a checkpoint that is no polamp policy is refused before planning
+        # a checkpoint that is no polamp policy, or of another algorithm than a planner's, is refused before planning
+        policy = _policy(checkpoint, made["checkpoint"])
+        for planner in sorted({q["planner"] for q in todo}):
+            check_policy(planner, policy)
         _mend(results, torn)
         with results.open("a") as out:
             bar = tqdm(total=len(todo), desc=f"plans ({len(done)} done before)", unit="plan")

@@ -1,7 +1,7 @@
 """POLAMP-RRT and POLAMP-A* on Map1-3 (20 tasks each): the paper's static table; A*-CMP, the
 paper's strongest baseline, on the same tasks with ``--planners astar-cmp``; its RRT-ES, RRT-DWA,
 SST* and RRTX-Dubins baselines with ``--planners rrt-es,rrt-dwa,sst,rrtx-dubins`` (the last two
-need the ``ompl`` extra).
+need the ``ompl`` extra); RL-RRT with ``--planners rl-rrt --checkpoint`` a DDPG checkpoint.
 
     python benchmarks/static_maps.py [--repeats 5] [--checkpoint X.zip]
     python benchmarks/static_maps.py --planners astar-cmp --time-limit 20
@@ -23,8 +23,9 @@ from report import ROOT, machine_line, write_section
 
 MAPS = ("map1", "map2", "map3")
 PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("astar-cmp", "A*-CMP"), ("rrt-es", "RRT-ES"),
-            ("rrt-dwa", "RRT-DWA"), ("sst", "SST*"), ("rrtx-dubins", "RRTX-Dubins"))
-SEEDED = ("rrt", "rrt-es", "rrt-dwa", "sst", "rrtx-dubins")  # randomised: --repeats seeds per task (the others once)
+            ("rrt-dwa", "RRT-DWA"), ("rl-rrt", "RL-RRT"), ("sst", "SST*"), ("rrtx-dubins", "RRTX-Dubins"))
+# randomised: --repeats seeds per task (the others once)
+SEEDED = ("rrt", "rrt-es", "rrt-dwa", "rl-rrt", "sst", "rrtx-dubins")
 DEFAULT = ("rrt", "astar")
 RESULTS = "static_maps.jsonl"
 

@@ -211,3 +211,58 @@ def test_the_cli_asks_rl_rrt_for_a_ddpg_checkpoint(tmp_path, capsys):
     scripted_ddpg().save(tmp_path / "ddpg.zip")
     assert main(["plan", "--planner", "rrt", "--checkpoint", str(tmp_path / "ddpg.zip"), "--out", out]) == 2
     assert "POLAMP-RRT steers with a PPO policy; this is a DDPG policy" in capsys.readouterr().err
+
+
+def test_a_sweep_refuses_a_ddpg_checkpoint_for_polamp_and_plans_rl_rrt_with_it(planning, tmp_path):
+    scripted_ddpg().save(tmp_path / "ddpg.zip")
+    query = {"scene": "map1", "task": 0, "seed": 0}
+    with pytest.raises(PlanningError, match="POLAMP-RRT steers with a PPO policy; this is a DDPG policy"):
+        planning.run_sweep([{**query, "planner": "rrt"}], tmp_path / "a.jsonl", tmp_path / "ddpg.zip", 1.0)
+    assert not (tmp_path / "a.jsonl").exists() or not (tmp_path / "a.jsonl").read_text()
+    (row,) = planning.run_sweep([{**query, "planner": "rl-rrt"}], tmp_path / "b.jsonl", tmp_path / "ddpg.zip", 1.0)
+    assert row["planner_name"] == "RL-RRT" and row["runtime_s"] <= 3.0
+
+
+# ------------------------------------------------------------- the DDPG table
+@pytest.fixture(scope="module")
+def ddpg_table():
+    from conftest import _benchmark
+
+    yield from _benchmark("ddpg_table")
+
+
+def test_the_table_sets_our_rows_beside_the_papers(ddpg_table, tmp_path):
+    results = {"static-notheta": {"checkpoint": "runs/ddpg-static-notheta/best-static.zip", "tasks": 240,
+                                  "success_rate": 0.975, "collision_rate": 0.0125, "timeout_rate": 0.0125,
+                                  "trained_steps": 1_500_000, "evaluated": "2026-12-16"}}
+    text = ddpg_table.table(results)
+    lines = text.splitlines()
+    assert lines[0].startswith("| Agent | Dynamic | Orientation | SR, % (ours) | SR, % (paper) |")
+    assert lines[2] == ("| pi^st_w/o-theta | no | no | 97.5 | 99 | 1.2 | 240 | 1,500,000 | "
+                        "`runs/ddpg-static-notheta/best-static.zip` |")
+    assert lines[3] == "| pi^st_w-theta | no | yes | - | 32 | - | - | - | not trained yet |"
+    assert lines[4].startswith("| pi^dyn_w/o-theta | yes | no | - | 28 |")
+    assert lines[5].startswith("| pi^dyn_w-theta | yes | yes | - | 22 |")
+    # the section lists the training commands of the three agents still missing, not the trained one's
+    section = ddpg_table.section(results, tmp_path / "ddpg_table.json")
+    assert "--run runs/ddpg-static --stages empty,static" in section
+    assert "runs/ddpg-static-notheta --stages" not in section
+    assert ("polamp train --algo ddpg --run runs/ddpg-dynamic-notheta --stages dynamic --init-from "
+            "runs/ddpg-static-notheta/best-static.zip --stage-budget 5000000 --no-orientation") in section
+
+
+def test_the_benchmark_evaluates_a_trained_agent_and_writes_the_table(ddpg_table, tmp_path):
+    """A DDPG checkpoint where the static w/o-theta agent's run would leave it: evaluated on the
+    240 static validation tasks at 0.3 m, any heading; the others are reported untrained."""
+    (tmp_path / "runs" / "ddpg-static-notheta").mkdir(parents=True)
+    scripted_ddpg().save(tmp_path / "runs" / "ddpg-static-notheta" / "best-static.zip")
+    out, results = tmp_path / "BENCHMARKS.md", tmp_path / "ddpg_table.json"
+    assert ddpg_table.main(["--runs", str(tmp_path / "runs"), "--results", str(results), "--out", str(out)]) == 0
+    entry = json.loads(results.read_text())["static-notheta"]
+    assert entry["tasks"] == 240 and 0 <= entry["success_rate"] <= 1 and entry["trained_steps"] is None
+    assert entry["success_rate"] + entry["collision_rate"] + entry["timeout_rate"] == pytest.approx(1.0)
+    assert list(json.loads(results.read_text())) == ["static-notheta"]
+    text = out.read_text()
+    assert "<!-- ddpg_table:begin -->" in text and "| pi^st_w-theta | no | yes | - | 32 |" in text
+    assert ddpg_table.main(["--report-only", "--results", str(results), "--out", str(out)]) == 0
+    assert out.read_text() == text
