@@ -129,7 +129,7 @@ def missing(results: dict) -> list[Agent]:
 def section(results: dict, path: Path) -> str:
     """The BENCHMARKS.md section: the table, how it was measured, and the commands still to run."""
     todo = missing(results)
-    commands = "" if not todo else ("\n\nNot trained yet; the training commands (each resumable; the dynamic "
+    commands = "" if not todo else ("\nNot trained yet; the training commands (each resumable; the dynamic "
                                     "agents start from their static twin's best checkpoint):\n\n```bash\n"
                                     + "\n".join(a.command() for a in todo)
                                     + "\npython benchmarks/ddpg_table.py\n```\n")
