@@ -32,6 +32,9 @@ def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED
     model = load_policy(out, *env_config.spaces(env_config.resolve(env_config.default_config(), extra)))
     current = make_stage(stage_name, 1)
     config = {"max_steps": state["settings"]["max_steps"], **current.env, **extra}
+    if state["settings"].get("orientation") is False:  # a "w/o theta" run: validated on position only
+        distance, heading = state["tolerances"][-1]
+        config["goal_tolerance"] = {"distance": distance, "heading": heading}
     result = evaluate(sb3_policy(model), current.validation, config, name=f"{stage_name}-val")
     record = {
         "file": out.name,
@@ -45,7 +48,7 @@ def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED
         "stages_completed": state["stages"],
         "history": state["history"],
         "validation_of_this_file": json.loads(result.to_json()),
-        "validation_config": {**current.env, **extra},
+        "validation_config": {k: v for k, v in config.items() if k != "max_steps"},
         "env_config": env_config.policy_config(extra),
         "shipped": time.strftime("%Y-%m-%d %H:%M"),
         "machine": f"{platform.machine()}, Python {platform.python_version()}, 1 torch thread",

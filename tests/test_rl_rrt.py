@@ -118,6 +118,16 @@ def test_a_tiny_ddpg_run_resumes_with_its_replay_buffer(tmp_path):
     assert type(load_policy(tmp_path / "run" / "latest.zip")) is DDPG
 
 
+def test_a_ddpg_run_ships_as_weights_only_and_validates_as_it_trained(tmp_path):
+    from agents.ship import ship
+
+    train(tmp_path / "run", TrainSettings(algo="ddpg", orientation=False, **TINY), **QUIET)
+    record = ship(tmp_path / "run", "empty", command="test", out=tmp_path / "ddpg.zip")
+    assert record["validation_config"]["goal_tolerance"] == {"distance": 0.3, "heading": math.pi}
+    shipped = load_policy(tmp_path / "ddpg.zip")
+    assert type(shipped) is DDPG and PolicyNet(shipped).algo == "ddpg"
+
+
 def test_an_old_state_without_the_algo_resumes_as_ppo(tmp_path):
     """A run begun before ``algo`` existed: its state.json lacks it, and it must go on as PPO."""
     ppo = dict(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512, stages=("empty",),
