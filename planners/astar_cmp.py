@@ -342,14 +342,13 @@ def _distance_field(packed, width, height, half_width, cell, source_x, source_y)
                 if math.hypot(max(lx, 0.0), max(ly, 0.0)) < clear:
                     free[i, j] = False
                     break
-            for m in range(packed.poly_disc.shape[0]):
+            for m in range(packed.polys.shape[0]):
                 if not free[i, j]:
                     break
-                disc = packed.poly_disc[m]
-                if math.hypot(x - disc[0], y - disc[1]) >= disc[2] + clear:
+                part = packed.polys[m]
+                if math.hypot(x - part[0, 0], y - part[0, 1]) >= part[0, 2] + clear:
                     continue
-                if core.point_poly_distance(x, y, packed.poly_verts, packed.poly_normals, packed.poly_first[m],
-                                            packed.poly_first[m + 1]) < clear:
+                if core.point_poly_distance(x, y, part) < clear:
                     free[i, j] = False
     dist = np.full((nx, ny), np.inf)
     sx = min(max(int(math.floor(source_x / cell)), 0), nx - 1)

@@ -217,25 +217,27 @@ def scan_rect(cx, cy, heading, r, max_range, cos_b, sin_b, out):
 
 
 # ---------------------------------------------------------------------------- convex polygons
-# A polygon obstacle is a convex part: its vertices ``verts[lo:hi]`` counter-clockwise and the
-# outward unit normal ``normals[k]`` of the edge from vertex k to the next, with a bounding disc
-# ``disc`` (centre x, y, radius) for the early outs. Boxes keep their own rectangle formulas
-# above (the common case, and the fastest); these are the general ones.
+# A polygon obstacle is a convex part, ``part`` (K + 1, 4) of a scene's padded ``polys``: row 0
+# its bounding disc and size (centre x, centre y, radius, vertex count n), rows 1..n its vertices
+# counter-clockwise with the outward unit normal of the edge to the next (x, y, normal x, normal y).
+# Boxes keep their own rectangle formulas above (the common case, and the fastest); these are
+# the general ones.
 @numba.njit(cache=True)
-def rect_poly_overlap(a, verts, normals, lo, hi):
-    """Separating-axis test of rectangle ``a`` and the convex polygon ``verts[lo:hi]`` over the
+def rect_poly_overlap(a, part):
+    """Separating-axis test of rectangle ``a`` and the convex polygon ``part`` over the
     rectangle's two axes and the polygon's edge normals (touching is not overlapping)."""
+    n = int(part[0, 3])
     for ux, uy, h in ((a[2], a[3], a[4]), (-a[3], a[2], a[5])):
         centre = a[0] * ux + a[1] * uy
         p_min, p_max = np.inf, -np.inf
-        for k in range(lo, hi):
-            d = verts[k, 0] * ux + verts[k, 1] * uy
+        for k in range(1, n + 1):
+            d = part[k, 0] * ux + part[k, 1] * uy
             p_min, p_max = min(p_min, d), max(p_max, d)
         if p_min >= centre + h or p_max <= centre - h:
             return False
-    for k in range(lo, hi):
-        nx, ny = normals[k, 0], normals[k, 1]
-        edge = verts[k, 0] * nx + verts[k, 1] * ny  # the polygon lies at or below this along the normal
+    for k in range(1, n + 1):
+        nx, ny = part[k, 2], part[k, 3]
+        edge = part[k, 0] * nx + part[k, 1] * ny  # the polygon lies at or below this along the normal
         ra = a[4] * abs(a[2] * nx + a[3] * ny) + a[5] * abs(-a[3] * nx + a[2] * ny)
         if a[0] * nx + a[1] * ny - ra >= edge:
             return False
@@ -243,13 +245,13 @@ def rect_poly_overlap(a, verts, normals, lo, hi):
 
 
 @numba.njit(cache=True)
-def ray_poly(ox, oy, dx, dy, verts, normals, lo, hi):
-    """Distance along the unit ray (o, d) to the convex polygon ``verts[lo:hi]``, inf if missed;
-    0 from inside (the ray clipped by each edge's half-plane in turn)."""
+def ray_poly(ox, oy, dx, dy, part):
+    """Distance along the unit ray (o, d) to the convex polygon ``part``, inf if missed; 0 from
+    inside (the ray clipped by each edge's half-plane in turn)."""
     t_in, t_out = -np.inf, np.inf
-    for k in range(lo, hi):
-        nx, ny = normals[k, 0], normals[k, 1]
-        room = nx * (verts[k, 0] - ox) + ny * (verts[k, 1] - oy)  # >= 0: the origin is on the inner side
+    for k in range(1, int(part[0, 3]) + 1):
+        nx, ny = part[k, 2], part[k, 3]
+        room = nx * (part[k, 0] - ox) + ny * (part[k, 1] - oy)  # >= 0: the origin is on the inner side
         rate = nx * dx + ny * dy
         if abs(rate) < 1e-15:
             if room < 0.0:
@@ -264,22 +266,23 @@ def ray_poly(ox, oy, dx, dy, verts, normals, lo, hi):
 
 
 @numba.njit(cache=True)
-def point_poly_distance(x, y, verts, normals, lo, hi):
-    """Distance from (x, y) to the convex polygon ``verts[lo:hi]``; 0 inside or on it."""
+def point_poly_distance(x, y, part):
+    """Distance from (x, y) to the convex polygon ``part``; 0 inside or on it."""
+    n = int(part[0, 3])
     inside = True
-    for k in range(lo, hi):
-        if normals[k, 0] * (x - verts[k, 0]) + normals[k, 1] * (y - verts[k, 1]) > 0.0:
+    for k in range(1, n + 1):
+        if part[k, 2] * (x - part[k, 0]) + part[k, 3] * (y - part[k, 1]) > 0.0:
             inside = False
             break
     if inside:
         return 0.0
     best = np.inf
-    for k in range(lo, hi):
-        j = k + 1 if k + 1 < hi else lo
-        ex, ey = verts[j, 0] - verts[k, 0], verts[j, 1] - verts[k, 1]
-        f = ((x - verts[k, 0]) * ex + (y - verts[k, 1]) * ey) / (ex * ex + ey * ey)
+    for k in range(1, n + 1):
+        j = k + 1 if k < n else 1
+        ex, ey = part[j, 0] - part[k, 0], part[j, 1] - part[k, 1]
+        f = ((x - part[k, 0]) * ex + (y - part[k, 1]) * ey) / (ex * ex + ey * ey)
         f = min(max(f, 0.0), 1.0)
-        best = min(best, math.hypot(x - verts[k, 0] - f * ex, y - verts[k, 1] - f * ey))
+        best = min(best, math.hypot(x - part[k, 0] - f * ex, y - part[k, 1] - f * ey))
     return best
 
 
@@ -292,26 +295,23 @@ class PackedScene(NamedTuple):
 
     A box belongs to the cell of its centre, and each map's boxes are sorted by cell, row
     after row, so the boxes of cells ix0..ix1 of one row are the contiguous slice
-    ``rects[cell_start[first + iy * nx + ix0]:cell_start[first + iy * nx + ix1 + 1]]``.
-    A query of radius r around a point visits the cells within r + ``reach`` (the map's
-    largest box radius) of it. Polygon parts have the same grid with their own
-    ``poly_cell_start`` and ``poly_reach`` (by the centres and radii of their discs); part m
-    is ``poly_verts[poly_first[m]:poly_first[m + 1]]``.
+    ``rects[cell_start[0, first + iy * nx + ix0]:cell_start[0, first + iy * nx + ix1 + 1]]``.
+    A query of radius r around a point visits the cells within r + ``reach[s, 0]`` (map s's
+    largest box radius) of it. Polygon parts are in ``polys`` with the same grid, by the centres
+    of their discs: ``cell_start[1]`` and ``reach[s, 1]``.
+
+    Every array here is passed to every kernel that takes a scene, and each costs a little on
+    every call, so the polygons live in one padded array, not a ragged set.
     """
 
     rects: np.ndarray       # (n, RECT)
-    cell_start: np.ndarray  # (cells + 1,) int64
+    cell_start: np.ndarray  # (2, cells + 1) int64: boxes, polygon parts
     grids: np.ndarray       # (maps, 3) int64: first cell, nx, ny
     sizes: np.ndarray       # (maps, 2) width, height in m
-    reach: np.ndarray       # (maps,) largest box radius in m
+    reach: np.ndarray       # (maps, 2) largest box radius, largest polygon part radius in m
     cell: float
     border: bool            # the map's edge is a wall
-    poly_verts: np.ndarray       # (V, 2) every part's vertices, counter-clockwise
-    poly_normals: np.ndarray     # (V, 2) outward unit normal of the edge from each vertex to the next
-    poly_first: np.ndarray       # (parts + 1,) int64: where each part's vertices start
-    poly_disc: np.ndarray        # (parts, 3) bounding disc: centre x, y, radius
-    poly_cell_start: np.ndarray  # (cells + 1,) int64
-    poly_reach: np.ndarray       # (maps,) largest part radius in m
+    polys: np.ndarray       # (parts, K + 1, 4) convex parts, padded to the most vertices K (see rect_poly_overlap)
 
 
 def pack_scenes(boxes: Sequence[np.ndarray], sizes: Sequence[Sequence[float]], border: bool,
@@ -322,34 +322,32 @@ def pack_scenes(boxes: Sequence[np.ndarray], sizes: Sequence[Sequence[float]], b
     polygons = [()] * len(sizes) if polygons is None else list(polygons)
     if len(polygons) != len(sizes):
         raise ValueError(f"pack_scenes: {len(polygons)} polygon lists for {len(sizes)} maps")
-    all_rects, starts, grids, reach = [], [np.zeros(1, dtype=np.int64)], [], []
-    all_parts, poly_starts, poly_reach = [], [np.zeros(1, dtype=np.int64)], []
-    first, offset, poly_offset = 0, 0, 0
+    all_rects, all_parts, grids, reach = [], [], [], []
+    starts = [[np.zeros(1, dtype=np.int64)], [np.zeros(1, dtype=np.int64)]]
+    first, offset, part_offset = 0, 0, 0
     for b, (width, height), parts in zip(boxes, sizes, polygons):
         r = rects(b)
+        parts = [_part_rows(p) for p in parts]
         nx, ny = max(int(math.ceil(width / cell)), 1), max(int(math.ceil(height / cell)), 1)
         order, counts = _grid_order(r[:, 0], r[:, 1], nx, ny, cell)
         all_rects.append(r[order])
-        starts.append(offset + np.cumsum(counts))
-        grids.append((first, nx, ny))
-        reach.append(float(r[:, 6].max()) if len(r) else 0.0)
-        parts = [_convex_part(p) for p in parts]
-        discs = np.array([_disc(p) for p in parts]).reshape(-1, 3)
+        starts[0].append(offset + np.cumsum(counts))
+        discs = np.array([p[0, :3] for p in parts]).reshape(-1, 3)
         order, counts = _grid_order(discs[:, 0], discs[:, 1], nx, ny, cell)
         all_parts.extend(parts[i] for i in order)
-        poly_starts.append(poly_offset + np.cumsum(counts))
-        poly_reach.append(float(discs[:, 2].max()) if len(discs) else 0.0)
-        first, offset, poly_offset = first + nx * ny, offset + len(r), poly_offset + len(parts)
-    verts = np.concatenate(all_parts) if all_parts else np.zeros((0, 2))
-    normals = np.concatenate([_normals(p) for p in all_parts]) if all_parts else np.zeros((0, 2))
-    poly_first = np.concatenate([[0], np.cumsum([len(p) for p in all_parts])]).astype(np.int64)
+        starts[1].append(part_offset + np.cumsum(counts))
+        grids.append((first, nx, ny))
+        reach.append((float(r[:, 6].max()) if len(r) else 0.0, float(discs[:, 2].max()) if len(discs) else 0.0))
+        first, offset, part_offset = first + nx * ny, offset + len(r), part_offset + len(parts)
+    most = max((len(p) for p in all_parts), default=1)
+    polys = np.zeros((len(all_parts), most, 4))
+    for m, rows in enumerate(all_parts):
+        polys[m, :len(rows)] = rows
     return PackedScene(np.ascontiguousarray(np.concatenate(all_rects)) if all_rects else np.zeros((0, RECT)),
-                       np.concatenate(starts).astype(np.int64), np.array(grids, dtype=np.int64).reshape(-1, 3),
-                       np.asarray(sizes, dtype=np.float64).reshape(-1, 2), np.array(reach, dtype=np.float64),
-                       float(cell), bool(border), np.ascontiguousarray(verts, dtype=np.float64),
-                       np.ascontiguousarray(normals, dtype=np.float64), poly_first,
-                       np.ascontiguousarray(np.array([_disc(p) for p in all_parts]).reshape(-1, 3)),
-                       np.concatenate(poly_starts).astype(np.int64), np.array(poly_reach, dtype=np.float64))
+                       np.array([np.concatenate(starts[0]), np.concatenate(starts[1])], dtype=np.int64),
+                       np.array(grids, dtype=np.int64).reshape(-1, 3),
+                       np.asarray(sizes, dtype=np.float64).reshape(-1, 2),
+                       np.array(reach, dtype=np.float64).reshape(-1, 2), float(cell), bool(border), polys)
 
 
 def _grid_order(x: np.ndarray, y: np.ndarray, nx: int, ny: int, cell: float) -> tuple[np.ndarray, np.ndarray]:
@@ -360,27 +358,21 @@ def _grid_order(x: np.ndarray, y: np.ndarray, nx: int, ny: int, cell: float) -> 
     return np.argsort(index, kind="stable"), np.bincount(index, minlength=nx * ny)
 
 
-def _convex_part(points: np.ndarray) -> np.ndarray:
-    """``points`` (k, 2) as a float array, checked to be a convex polygon in counter-clockwise order."""
+def _part_rows(points: np.ndarray) -> np.ndarray:
+    """A convex polygon's kernel rows (n + 1, 4): its disc and vertex count, then each vertex with
+    the outward unit normal of its edge to the next; ValueError unless convex, counter-clockwise."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     edges = np.roll(pts, -1, axis=0) - pts
     turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
-    if len(pts) < 3 or not np.all(np.isfinite(pts)) or np.any(turns < -1e-12) or turns.sum() <= 0:
+    lengths = np.hypot(edges[:, 0], edges[:, 1])
+    if len(pts) < 3 or not np.all(np.isfinite(pts)) or np.any(turns < -1e-12) or turns.sum() <= 0 or \
+            np.any(lengths == 0):
         raise ValueError(f"pack_scenes: a polygon part must be convex, counter-clockwise and of 3 points or more, "
                          f"got {np.round(pts, 4).tolist()} (use scenarios' Polygon.parts)")
-    return pts
-
-
-def _normals(pts: np.ndarray) -> np.ndarray:
-    """Outward unit normals of a counter-clockwise polygon's edges, one per vertex (the edge to the next)."""
-    edges = np.roll(pts, -1, axis=0) - pts
-    return np.column_stack([edges[:, 1], -edges[:, 0]]) / np.hypot(edges[:, 0], edges[:, 1])[:, None]
-
-
-def _disc(pts: np.ndarray) -> tuple[float, float, float]:
-    """A disc around the polygon: the mean of its vertices and the farthest vertex (plus a nanometre)."""
     centre = pts.mean(axis=0)
-    return float(centre[0]), float(centre[1]), float(np.hypot(*(pts - centre).T).max()) + 1e-9
+    radius = float(np.hypot(*(pts - centre).T).max()) + 1e-9  # a nanometre more: the disc holds every vertex
+    normals = np.column_stack([edges[:, 1], -edges[:, 0]]) / lengths[:, None]
+    return np.vstack([[centre[0], centre[1], radius, len(pts)], np.column_stack([pts, normals])])
 
 
 @numba.njit(cache=True)
@@ -401,24 +393,23 @@ def hits_static(car, scene, s):
     or a polygon."""
     if scene.border and outside(car, scene.sizes[s, 0], scene.sizes[s, 1]):
         return True
-    ix0, ix1, iy0, iy1 = _cell_span(scene, s, car[0], car[1], car[6], scene.reach[s])
+    ix0, ix1, iy0, iy1 = _cell_span(scene, s, car[0], car[1], car[6], scene.reach[s, 0])
     first, nx = scene.grids[s, 0], scene.grids[s, 1]
     for iy in range(iy0, iy1 + 1):
         row = first + iy * nx
-        for m in range(scene.cell_start[row + ix0], scene.cell_start[row + ix1 + 1]):
+        for m in range(scene.cell_start[0, row + ix0], scene.cell_start[0, row + ix1 + 1]):
             if rects_overlap(car, scene.rects[m]):
                 return True
-    if scene.poly_first.shape[0] == 1:  # no polygons at all: the boxes-only scenes pay nothing more
+    if scene.polys.shape[0] == 0:  # no polygons at all: the boxes-only scenes pay nothing more
         return False
-    ix0, ix1, iy0, iy1 = _cell_span(scene, s, car[0], car[1], car[6], scene.poly_reach[s])
+    ix0, ix1, iy0, iy1 = _cell_span(scene, s, car[0], car[1], car[6], scene.reach[s, 1])
     for iy in range(iy0, iy1 + 1):
         row = first + iy * nx
-        for m in range(scene.poly_cell_start[row + ix0], scene.poly_cell_start[row + ix1 + 1]):
-            disc = scene.poly_disc[m]
-            if math.hypot(disc[0] - car[0], disc[1] - car[1]) >= car[6] + disc[2]:
+        for m in range(scene.cell_start[1, row + ix0], scene.cell_start[1, row + ix1 + 1]):
+            part = scene.polys[m]
+            if math.hypot(part[0, 0] - car[0], part[0, 1] - car[1]) >= car[6] + part[0, 2]:
                 continue
-            if rect_poly_overlap(car, scene.poly_verts, scene.poly_normals, scene.poly_first[m],
-                                 scene.poly_first[m + 1]):
+            if rect_poly_overlap(car, part):
                 return True
     return False
 
@@ -481,24 +472,23 @@ def static_ranges(cx, cy, heading, scene, s, max_range, cos_b, sin_b, out):
             elif sin_b[k] < 0.0:
                 t = min(t, -cy / sin_b[k])
             out[k] = min(out[k], max(t, 0.0))
-    ix0, ix1, iy0, iy1 = _cell_span(scene, s, cx, cy, max_range, scene.reach[s])
+    ix0, ix1, iy0, iy1 = _cell_span(scene, s, cx, cy, max_range, scene.reach[s, 0])
     first, nx = scene.grids[s, 0], scene.grids[s, 1]
     for iy in range(iy0, iy1 + 1):
         row = first + iy * nx
-        for m in range(scene.cell_start[row + ix0], scene.cell_start[row + ix1 + 1]):
+        for m in range(scene.cell_start[0, row + ix0], scene.cell_start[0, row + ix1 + 1]):
             scan_rect(cx, cy, heading, scene.rects[m], max_range, cos_b, sin_b, out)
-    if scene.poly_first.shape[0] == 1:
+    if scene.polys.shape[0] == 0:
         return
-    ix0, ix1, iy0, iy1 = _cell_span(scene, s, cx, cy, max_range, scene.poly_reach[s])
+    ix0, ix1, iy0, iy1 = _cell_span(scene, s, cx, cy, max_range, scene.reach[s, 1])
     for iy in range(iy0, iy1 + 1):
         row = first + iy * nx
-        for m in range(scene.poly_cell_start[row + ix0], scene.poly_cell_start[row + ix1 + 1]):
-            disc = scene.poly_disc[m]
-            k_lo, k_hi = beam_span(cx, cy, heading, disc[0], disc[1], disc[2], max_range, nb)
+        for m in range(scene.cell_start[1, row + ix0], scene.cell_start[1, row + ix1 + 1]):
+            part = scene.polys[m]
+            k_lo, k_hi = beam_span(cx, cy, heading, part[0, 0], part[0, 1], part[0, 2], max_range, nb)
             for kk in range(k_lo, k_hi + 1):
                 k = kk % nb
-                t = ray_poly(cx, cy, cos_b[k], sin_b[k], scene.poly_verts, scene.poly_normals,
-                             scene.poly_first[m], scene.poly_first[m + 1])
+                t = ray_poly(cx, cy, cos_b[k], sin_b[k], part)
                 if t < out[k]:
                     out[k] = t
 

@@ -172,7 +172,7 @@ def _triangle_scene():
 
 
 def _part(packed, m=0):
-    return packed.poly_verts, packed.poly_normals, packed.poly_first[m], packed.poly_first[m + 1]
+    return (packed.polys[m],)
 
 
 def test_a_ray_meets_the_triangle_at_known_ranges():
