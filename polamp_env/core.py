@@ -266,6 +266,19 @@ def ray_poly(ox, oy, dx, dy, part):
 
 
 @numba.njit(cache=True)
+def scan_poly(cx, cy, heading, part, max_range, cos_b, sin_b, out):
+    """Lower ``out`` (per-beam ranges) where the beams meet the convex polygon ``part``, testing
+    only the beams inside the angular span of its bounding disc (``scan_rect``'s rule)."""
+    nb = out.shape[0]
+    k_lo, k_hi = beam_span(cx, cy, heading, part[0, 0], part[0, 1], part[0, 2], max_range, nb)
+    for kk in range(k_lo, k_hi + 1):
+        k = kk % nb
+        t = ray_poly(cx, cy, cos_b[k], sin_b[k], part)
+        if t < out[k]:
+            out[k] = t
+
+
+@numba.njit(cache=True)
 def point_poly_distance(x, y, part):
     """Distance from (x, y) to the convex polygon ``part``; 0 inside or on it."""
     n = int(part[0, 3])
@@ -484,13 +497,7 @@ def static_ranges(cx, cy, heading, scene, s, max_range, cos_b, sin_b, out):
     for iy in range(iy0, iy1 + 1):
         row = first + iy * nx
         for m in range(scene.cell_start[1, row + ix0], scene.cell_start[1, row + ix1 + 1]):
-            part = scene.polys[m]
-            k_lo, k_hi = beam_span(cx, cy, heading, part[0, 0], part[0, 1], part[0, 2], max_range, nb)
-            for kk in range(k_lo, k_hi + 1):
-                k = kk % nb
-                t = ray_poly(cx, cy, cos_b[k], sin_b[k], part)
-                if t < out[k]:
-                    out[k] = t
+            scan_poly(cx, cy, heading, scene.polys[m], max_range, cos_b, sin_b, out)
 
 
 @numba.njit(cache=True)
