@@ -162,7 +162,8 @@ def test_a_good_scene_dict_reads():
     (lambda d: d["tasks"][0].update(npc=d["tasks"][0].pop("npcs")),
      r"tasks\[0\]: unknown key 'npc'; known keys: goal, npcs, start"),
     (lambda d: d.update(box=d.pop("boxes")),
-     r"top level: unknown key 'box'; known keys: boxes, control_period, format, meta, name, polygons, size, tasks, version"),
+     r"top level: unknown key 'box'; known keys: boxes, control_period, format, meta, name, polygons, size, "
+     r"tasks, version"),
     (lambda d: d["tasks"][0]["npcs"][0].update(speed=1.0),
      r"tasks\[0\]\.npcs\[0\]: unknown key 'speed'; known keys: controls, state"),
 ])
