@@ -24,7 +24,8 @@ setup(
     packages=find_packages(include=["polamp", "polamp.*", "polamp_env", "polamp_env.*", "planners", "planners.*",
                                     "agents", "agents.*", "scenarios", "scenarios.*"]),
     include_package_data=True,
-    package_data={"scenarios": ["data/*.json", "data/*.json.gz", "data/**/*.json", "data/**/*.json.gz"],
+    package_data={"polamp_env": ["data/*.npz"],
+                  "scenarios": ["data/*.json", "data/*.json.gz", "data/**/*.json", "data/**/*.json.gz"],
                   "agents": ["checkpoints/*.zip", "checkpoints/*.json", "checkpoints/*.md"]},
     install_requires=[
         "numpy>=1.24",

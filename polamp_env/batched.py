@@ -10,8 +10,6 @@ by ``gymnasium.make_vec("polamp-parking-v0", num_envs=N)``; ``polamp_env.sb3`` a
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -25,8 +23,8 @@ from polamp_env.traffic import Traffic
 
 @numba.njit(cache=True)
 def _step_all(actions, state, goal, start_heading, control, steps, distance, scene_of, scene, npc_tab, npc_count,
-              p, spec, tolerance, weights, max_steps, obs, reward, terminated, truncated, success, collided, terms,
-              last_ranges):
+              p, spec, shaping, tolerance, weights, max_steps, obs, reward, terminated, truncated, success, collided,
+              terms, last_ranges):
     """One step of every env (see PolampParkingEnv.step for the meaning of each line)."""
     car = np.empty(core.RECT)
     new, wanted = np.empty((1, 5)), np.empty((1, 2))
@@ -40,7 +38,7 @@ def _step_all(actions, state, goal, start_heading, control, steps, distance, sce
                          new, wanted, car)
         state[i] = new[0]
         last = distance[i]
-        distance[i] = math.hypot(goal[i, 0] - state[i, 0], goal[i, 1] - state[i, 1])
+        distance[i] = core.progress_distance(state[i], goal[i], shaping)
         win = core.goal_reached(state[i], goal[i], tolerance) and not hit
         reward[i] = core.reward_into(win, hit, last, distance[i], state[i, 3], wanted[0], p, weights, terms[i])
         success[i], collided[i] = win, hit
@@ -77,6 +75,7 @@ class BatchedParkingEnv(VectorEnv):
                                       polygons=[sc.convex_parts() for sc in self.source.scenes])
         self.params = core.car_params(self.limits, self.car)
         self.obs_spec = config_module.observation_spec(c)
+        self.shaping = config_module.progress_shaping(c)
         tol = c["goal_tolerance"]
         self._tolerance = np.array([tol["distance"], tol["heading"], -1.0 if tol["speed"] is None else tol["speed"]])
         self._weights = np.asarray(c["reward_weights"], dtype=np.float64)
@@ -85,7 +84,8 @@ class BatchedParkingEnv(VectorEnv):
         n_obs = self.single_observation_space.shape[0]
         self.state, self.goal = np.zeros((n, 5)), np.zeros((n, 5))
         self.start_heading, self.control = np.zeros(n), np.zeros((n, 2))
-        self.steps, self.distance = np.zeros(n, dtype=np.int64), np.zeros(n)
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.distance = np.zeros(n)  # rho of r_field (core.progress_distance), per env
         self.scene_of = np.zeros(n, dtype=np.int64)
         # NPC body-centre poses per env and step, (n, T, max NPCs, 3): the episode plus what the
         # observation looks ahead
@@ -136,7 +136,7 @@ class BatchedParkingEnv(VectorEnv):
         self.start_heading[i] = self.state[i, 2]
         self.control[i] = 0.0
         self.steps[i] = 0
-        self.distance[i] = math.hypot(self.goal[i, 0] - self.state[i, 0], self.goal[i, 1] - self.state[i, 1])
+        self.distance[i] = core.progress_distance(self.state[i], self.goal[i], self.shaping)
         self._has_task[i] = True
         self._observe_one(i)
 
@@ -176,7 +176,8 @@ class BatchedParkingEnv(VectorEnv):
             bad = np.flatnonzero(~np.isfinite(actions).all(axis=1))
             raise ValueError(f"actions must be finite; envs {bad.tolist()} got {actions[bad].tolist()}")
         _step_all(actions, self.state, self.goal, self.start_heading, self.control, self.steps, self.distance,
-                  self.scene_of, self.scene, self.npc_tab, self.npc_count, self.params, self.obs_spec, self._tolerance,
+                  self.scene_of, self.scene, self.npc_tab, self.npc_count, self.params, self.obs_spec, self.shaping,
+                  self._tolerance,
                   self._weights, self._max_steps, self._obs, self._reward, self._terminated, self._truncated,
                   self._success, self._collided, self._terms, self._last_ranges)
         infos = {"is_success": self._success.copy(), "is_collision": self._collided.copy()}

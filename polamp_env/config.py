@@ -11,7 +11,8 @@ import numbers
 import gymnasium as gym
 import numpy as np
 
-from polamp_env.core import DELTA_SCALE, POSITION_SCALE, REWARD_TERMS, ObsSpec
+from polamp_env.core import DELTA_SCALE, POSITION_SCALE, REWARD_TERMS, ObsSpec, Shaping
+from polamp_env.reeds_shepp import PROGRESS, shaping
 from polamp_env.tasks import ConfigError, number_array, task_state
 from scenarios.kinematics import CarShape, VehicleLimits
 
@@ -68,6 +69,9 @@ def default_config() -> dict:
         # the K nearest NPC cars within lidar range, each as CAR_FEATURES in the robot's frame
         "nearest_cars": 0,
         "reward_weights": [20.0, 8.0, 1.0, 0.1, 0.3, 0.5, 0.5],
+        # r_field's distance: "euclidean" (the paper's), or "reeds_shepp", the path length of a car
+        # that may reverse (the shaping for reverse training: polamp_env.reeds_shepp)
+        "progress": "euclidean",
         "goal_tolerance": {"distance": 0.3, "heading": math.pi / 18, "speed": None},
         "max_steps": 300,          # truncation
         # rendering, named as in highway-env
@@ -145,6 +149,8 @@ def check_config(c: dict) -> None:
     if tol["speed"] is not None and not (_is_number(tol["speed"]) and tol["speed"] >= 0):
         raise ConfigError(f"goal_tolerance.speed must be None or a number >= 0, got {tol['speed']!r}")
     _positive("reverse_speed", c["reverse_speed"])
+    if c["progress"] not in PROGRESS:
+        raise ConfigError(f"progress must be one of {', '.join(map(repr, PROGRESS))}, got {c['progress']!r}")
     _check_obstacles(c["obstacles"])
     _check_npcs(c["npcs"])
     if (c["start"] is None) != (c["goal"] is None):
@@ -225,6 +231,11 @@ def vehicle_model(c: dict) -> tuple[CarShape, VehicleLimits]:
     """The car and its limits as the config describes them."""
     v_min = -c["reverse_speed"] if c["reverse"] else 0.0
     return CarShape(**c["vehicle"]), VehicleLimits(v_min=v_min, **c["limits"])
+
+
+def progress_shaping(c: dict) -> Shaping:
+    """How r_field measures the distance to the goal (``progress``), for the kernels."""
+    return shaping(c["progress"], float(c["vehicle"]["wheelbase"]), float(c["limits"]["gamma_max"]))
 
 
 def beam_offsets(c: dict) -> np.ndarray:

@@ -652,6 +652,65 @@ def observe(state, goal, start_heading, control, scene, s, table, step, n_npcs, 
 REWARD_TERMS = ("r_goal", "r_col", "r_field", "r_t", "r_backward", "r_vmax", "r_gammamax")
 
 
+class Shaping(NamedTuple):
+    """How r_field measures the distance rho to the goal (the env config's ``progress``):
+    ``radius`` 0 is the Euclidean distance of the rear axle; a positive ``radius`` (the car's
+    least turning radius, m) is the Reeds-Shepp path length, from ``table`` (lengths / radius
+    over x, y in [0, (n - 1) * step] radii and heading in [-pi, pi]; ``polamp_env.reeds_shepp``)."""
+
+    radius: float
+    step: float
+    table: np.ndarray  # float32 (n, n, headings + 1)
+
+
+@numba.njit(cache=True)
+def reeds_shepp_length(dx, dy, dtheta, table, step):
+    """The Reeds-Shepp length, in turning radii, from the origin heading along +x to the pose
+    (dx, dy, dtheta) (in radii), interpolated trilinearly in the table. The quadrant dx, dy >= 0
+    holds every case (mirror symmetries, see ``polamp_env.reeds_shepp``). Beyond the grid the
+    pose is pulled back along its ray to the grid's edge and the rest of the way is added as a
+    straight line, which is the length's own growth far away (to within the turns' share)."""
+    if dy < 0.0:
+        dy, dtheta = -dy, -dtheta
+    if dx < 0.0:
+        dx, dtheta = -dx, -dtheta
+    n = table.shape[0] - 1
+    extent = n * step
+    far, extra = max(dx, dy), 0.0
+    if far > extent:
+        shrink = extent / far
+        extra = math.hypot(dx, dy) * (1.0 - shrink)
+        dx, dy = dx * shrink, dy * shrink
+    fx, fy = dx / step, dy / step
+    ix, iy = min(int(fx), n - 1), min(int(fy), n - 1)
+    tx, ty = fx - ix, fy - iy
+    m = table.shape[2] - 1
+    fh = (wrap(dtheta) + math.pi) / (2.0 * math.pi) * m
+    ih = min(int(fh), m - 1)
+    th = fh - ih
+    value = 0.0
+    for a in range(2):
+        wa = tx if a else 1.0 - tx
+        for b in range(2):
+            wb = ty if b else 1.0 - ty
+            for c in range(2):
+                wc = th if c else 1.0 - th
+                value += wa * wb * wc * table[ix + a, iy + b, ih + c]
+    return value + extra
+
+
+@numba.njit(cache=True)
+def progress_distance(state, goal, shaping):
+    """rho, the distance to the goal that r_field rewards the decrease of (see ``Shaping``)."""
+    dx, dy = goal[0] - state[0], goal[1] - state[1]
+    if shaping.radius <= 0.0:
+        return math.hypot(dx, dy)
+    c, s = math.cos(state[2]), math.sin(state[2])
+    r = shaping.radius
+    return r * reeds_shepp_length((c * dx + s * dy) / r, (-s * dx + c * dy) / r, goal[2] - state[2],
+                                  shaping.table, shaping.step)
+
+
 @numba.njit(cache=True)
 def goal_reached(state, goal, tolerance):
     """Within ``tolerance`` (distance, heading, speed or < 0 for any speed) of the goal."""
@@ -666,8 +725,8 @@ def goal_reached(state, goal, tolerance):
 def reward_into(win, hit, last_distance, distance, v, wanted, p, weights, terms):
     """The paper's reward terms (``REWARD_TERMS``) into ``terms``; returns their weighted sum.
 
-    r_field = last distance - distance: the paper writes it with the opposite sign, but its
-    intent is a penalty for moving away from the goal. ``wanted``: the (v, gamma) the controls
+    r_field = last distance - distance (``progress_distance``): the paper writes it with the
+    opposite sign, but its intent is a penalty for moving away from the goal. ``wanted``: the (v, gamma) the controls
     asked for before clipping, which r_vmax and r_gammamax penalise.
     """
     terms[0] = 1.0 if win else 0.0

@@ -89,6 +89,7 @@ class PolampParkingEnv(AbstractEnv):
         self.car, self.limits = config_module.vehicle_model(c)
         self.params = core.car_params(self.limits, self.car)
         self.obs_spec = config_module.observation_spec(c)
+        self.shaping = config_module.progress_shaping(c)
         key = (len(self.obs_spec.offsets), self.limits.v_min / self.limits.v_max, self.obs_spec.deltas,
                tuple(self.obs_spec.predict.tolist()), self.obs_spec.nearest, float(c["lidar"]["range"]))
         if getattr(self, "_spaces_key", None) != key:
@@ -157,6 +158,7 @@ class PolampParkingEnv(AbstractEnv):
         self.trajectory = [self.state.copy()]
         self.world.place_robot(self._center())
         self._distance = self._goal_distance()
+        self._rho = core.progress_distance(self.state, self.goal, self.shaping)
         self._last_ranges = np.zeros(len(self.obs_spec.offsets))
         self._step_facts = None  # what the last step did, for the reward, termination and info hooks
 
@@ -214,11 +216,12 @@ class PolampParkingEnv(AbstractEnv):
             self.world.place_npcs(self._npc_poses(self.steps))
         self.world.place_robot(self._center())
         collided = self.world.robot_collides()
-        last_distance, self._distance = self._distance, self._goal_distance()
+        self._distance = self._goal_distance()
+        last_rho, self._rho = self._rho, core.progress_distance(self.state, self.goal, self.shaping)
         tol = self.config["goal_tolerance"]
         tolerance = np.array([tol["distance"], tol["heading"], -1.0 if tol["speed"] is None else tol["speed"]])
         success = not collided and bool(core.goal_reached(self.state, self.goal, tolerance))
-        self._step_facts = (success, collided, last_distance, self._distance, float(self.state[3]), wanted[0])
+        self._step_facts = (success, collided, last_rho, self._rho, float(self.state[3]), wanted[0])
 
     def _rewards(self, action=None) -> dict[str, float]:
         """The paper's reward terms of the last step (``core.reward_into``), unweighted."""
