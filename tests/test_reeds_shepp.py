@@ -88,7 +88,8 @@ def test_the_table_matches_ompl(ompl_length, band):
     for _ in range(1500):
         d, bearing, heading = rng.uniform(*band), rng.uniform(-math.pi, math.pi), rng.uniform(-math.pi, math.pi)
         x, y = d * math.cos(bearing), d * math.sin(bearing)
-        errors.append(abs(core.reeds_shepp_length(x, y, heading, lengths, step) - ompl_length((0, 0, 0), (x, y, heading))))
+        got = core.reeds_shepp_length(x, y, heading, lengths, step)
+        errors.append(abs(got - ompl_length((0, 0, 0), (x, y, heading))))
     worst, p99 = BANDS[band]
     assert max(errors) < worst and np.percentile(errors, 99) < p99
 
