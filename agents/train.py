@@ -44,8 +44,10 @@ from tqdm.auto import tqdm
 from agents.evaluate import Evaluation, evaluate, sb3_policy
 from agents.policy import load_policy, stamp_env_config
 from polamp_env.batched import BatchedParkingEnv
+from polamp_env.config import POLICY_KEYS
 from polamp_env.sb3 import PolampVecEnv
 from scenarios.generators import sample_empty_task
+from scenarios.kinematics import wrap_angle
 from scenarios.scene import Scene
 
 # 1.0 -> 0.6 -> 0.3 m collapsed a policy from 70 % to 4 % success at 0.3 m (a run of 2026-12-14):
@@ -79,6 +81,46 @@ def empty_tasks(name: str, n: int, seed: int, max_bearing: float = math.pi / 4) 
     return Scene(name, (40.0, 40.0), tasks=tuple(sample_empty_task(rng, max_bearing=max_bearing) for _ in range(n)))
 
 
+# the reverse stages (issue 13): the car may reverse and r_field is the decrease of the Reeds-Shepp
+# path length (Euclidean progress stalled at 9-21 % on goals all around after 3M steps); goals lie
+# all around the start, headings within 90 degrees of the start's (a stall beside the aisle), near
+# ones first (REVERSE_NEAR m) and then near and far (REVERSE_FAR m)
+REVERSE_ENV = {"border": False, "reverse": True, "progress": "reeds_shepp"}
+REVERSE_NEAR, REVERSE_FAR = (3.0, 12.0), (3.0, 30.0)
+REVERSE_HEADING = math.pi / 2
+
+
+@functools.lru_cache(maxsize=8)
+def reverse_tasks(name: str, n: int, seed: int, distance: tuple[float, float]) -> Scene:
+    """``n`` seeded empty-map tasks for the reverse stages: goals at ``distance`` (m) all around
+    the start (any bearing), the goal's heading within REVERSE_HEADING of the start's."""
+    rng = np.random.default_rng(seed)
+    tasks = tuple(sample_empty_task(rng, min_distance=distance[0], max_distance=distance[1],
+                                    max_heading_difference=REVERSE_HEADING, max_bearing=math.pi) for _ in range(n))
+    return Scene(name, (40.0, 40.0), tasks=tasks)
+
+
+def goal_bearing(task) -> float:
+    """The goal's bearing from the start, relative to the start's heading, in [-pi, pi)."""
+    dx, dy = task.goal[0] - task.start[0], task.goal[1] - task.start[1]
+    return float(wrap_angle(math.atan2(dy, dx) - task.start[2]))
+
+
+def by_bearing(scene: Scene, name: str, low: float, high: float) -> Scene:
+    """The tasks of ``scene`` whose goal bearing is in [low, high] radians either side (``goal_bearing``)."""
+    return Scene(name, scene.size, tasks=tuple(t for t in scene.tasks if low <= abs(goal_bearing(t)) <= high))
+
+
+def reverse_stage(name: str, distance: tuple[float, float], n_tasks: int, target: float) -> Stage:
+    """A reverse stage: train on ``n_tasks`` goals at ``distance``, validate on 500 more, and report
+    the validation tasks with the goal behind (bearing beyond 135 degrees) and beside (45-135)."""
+    validation = reverse_tasks(f"{name}-val", 500, 2027, distance)
+    report = {"behind": [by_bearing(validation, f"{name}-val-behind", 3 * math.pi / 4, math.pi)],
+              "beside": [by_bearing(validation, f"{name}-val-beside", math.pi / 4, 3 * math.pi / 4)]}
+    return Stage(name, [reverse_tasks(f"{name}-train", n_tasks, 3, distance)], [validation], target,
+                 dict(REVERSE_ENV), report=report)
+
+
 # in the traffic stage a traffic task (0-10 cars besides the one-NPC car) is drawn this many
 # times as often as it would be among the one-NPC tasks: 40 traffic tasks against 400 one-NPC
 # tasks per fragment makes that half of the episodes
@@ -96,7 +138,13 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
     "traffic", the one-NPC stage with half its episodes among 1-11 moving cars (the dynamic
     maps' generator); and "queries", the traffic stage with a quarter of its episodes drawn
     from the planners' logged queries. The moving-car stages are validated on the same one-NPC
-    sets and also report the traffic and planner-query validation sets."""
+    sets and also report the traffic and planner-query validation sets. "reverse-near" and
+    "reverse" drive with reverse gear on empty maps (``reverse_stage``), goals all around: near
+    ones, then near and far ones."""
+    if name == "reverse-near":
+        return reverse_stage("reverse-near", REVERSE_NEAR, n_empty_tasks, 0.90)
+    if name == "reverse":
+        return reverse_stage("reverse", REVERSE_FAR, n_empty_tasks, 0.90)
     frags = range(N_FRAGMENTS)
     if name == "empty":
         # the paper's "empty environment": no walls either, so the car can learn its turning circles
@@ -117,7 +165,7 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
     if name == "queries":
         # 3000 query tasks beside the traffic stage's 9600 weighted draws: a quarter of the episodes
         return Stage("queries", traffic + one_npc + QUERY_TRAINING, validation, 0.85, report=report)
-    raise ValueError(f"unknown stage {name!r}: use empty, static, dynamic, traffic or queries")
+    raise ValueError(f"unknown stage {name!r}: use empty, static, dynamic, traffic, queries, reverse-near or reverse")
 
 
 @dataclass
@@ -185,6 +233,22 @@ class TrainSettings:
                 raise ValueError("DDPG needs buffer_size > 0, gradient_steps > 0, learning_starts >= 0, "
                                  f"action_noise >= 0 and tau in (0, 1], got {self.buffer_size}, "
                                  f"{self.gradient_steps}, {self.learning_starts}, {self.action_noise}, {self.tau}")
+
+
+def policy_env(names: list[str], settings: TrainSettings) -> dict:
+    """The env options of the policy that the stages ``names`` train (``POLICY_KEYS`` of each stage's
+    env with ``settings.extra``), which its checkpoints record. One run trains one car: a reverse stage
+    after a forward one would change the observation's speed bound under the policy, so it must be a
+    new run (``--init-from`` the forward run's checkpoint)."""
+    envs = {}
+    for name in names:
+        env = {**stage(name, 1).env, **settings.extra}
+        envs[name] = {k: v for k, v in env.items() if k in POLICY_KEYS}
+    if len({json.dumps(e, sort_keys=True) for e in envs.values()}) > 1:
+        listed = "; ".join(f"{name}: {env}" for name, env in envs.items())
+        raise ValueError(f"the stages train different cars ({listed}): train them as separate runs, the second "
+                         "with --init-from the first's checkpoint")
+    return envs[names[0]]
 
 
 def tolerance_schedule(orientation: bool = True) -> list[tuple[float, float]]:
@@ -306,8 +370,7 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
     torch.set_num_threads(1)
     state_path, model_path = run / "state.json", run / "latest.zip"
     names = list(settings.stages) if settings.curriculum else [settings.stages[-1]]
-    for name in names:
-        stage(name, 1)  # an unknown name fails now, not hours into the run
+    policy_env(names, settings)  # an unknown stage, or stages of different cars, fail now, not hours into the run
     start_index(TOLERANCES, settings.start_tolerance)
     if state_path.exists():
         state = json.loads(state_path.read_text())
@@ -343,12 +406,13 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
             if model_path.exists():
                 # each resume with this call's settings is recorded in state["resumes"]
                 model = load_model(run, venv, settings)
-                stamp_env_config(model, settings.extra)  # a checkpoint saved before models carried it
+                stamp_env_config(model, policy_env(names, settings))  # a checkpoint saved before models carried it
                 state.setdefault("resumes", []).append(
                     {"timesteps": state["timesteps"], "learning_rate": settings.learning_rate,
                      "ent_coef": settings.ent_coef, "n_epochs": settings.n_epochs, "batch_size": settings.batch_size})
             else:
                 model = new_model(venv, settings, run / "tb")
+                stamp_env_config(model, policy_env(names, settings))
                 if settings.init_from:
                     log(f"initialised from {settings.init_from}")
         else:

@@ -47,6 +47,19 @@ PLANNERS: dict[str, tuple[type[Search] | type[AStarCMP] | type[OMPLPlanner], dic
 }
 
 
+# the planners that can drive backwards when the problem's config has reverse: True: A*-CMP (its
+# braking primitives go on below v = 0) and those steered by a policy trained with reverse gear.
+# The classical steers (exponential stabilisation, DWA) and the OMPL baselines drive forward only
+REVERSING = ("rrt", "astar", "rrt+wait", "astar+wait", "astar-cmp", "rl-rrt")
+
+
+def check_reverse(planner: str) -> None:
+    """Refuse reverse gear for a planner that cannot use it (``REVERSING``)."""
+    if planner not in REVERSING:
+        raise PlanningError(f"{planner} drives forward only; reverse gear is planned by {', '.join(REVERSING)} "
+                            "(the policy planners with a reverse-trained policy)")
+
+
 def settings_for(planner: str, **settings) -> SearchSettings:
     """The named planner's settings object, checked. Cheap, so a caller can refuse a bad
     command line before it loads a policy or builds a problem."""
@@ -70,6 +83,12 @@ def uses_policy(planner: str) -> bool:
     planner (the CLI, the sweeps) hands it only to these (the baselines with their own
     controllers refuse one; A*-CMP ignores it)."""
     return bool(getattr(PLANNERS[planner][0], "takes_policy", True)) if planner in PLANNERS else True
+
+
+def steers_with_policy(planner: str) -> bool:
+    """Whether the named planner's motion comes from the policy it is handed: not A*-CMP's, which
+    takes one and ignores it, so a policy's gear (reverse or not) says nothing of its plans."""
+    return uses_policy(planner) and not getattr(PLANNERS[planner][0], "ignores_policy", False)
 
 
 def check_policy(planner: str, policy: PolicyNet | None) -> None:

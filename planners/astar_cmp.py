@@ -708,6 +708,7 @@ class AStarCMP:
 
     name = "A*-CMP"
     settings_type = CMPSettings
+    ignores_policy = True  # planners.api.steers_with_policy: the gear comes from the problem, not the policy
 
     def __init__(self, problem: Problem, policy=None, settings: CMPSettings | None = None, *, steer=None) -> None:
         settings = CMPSettings() if settings is None else settings

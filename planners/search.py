@@ -23,7 +23,7 @@ from tqdm.auto import tqdm
 
 from planners.problem import PlanningError, Problem
 from planners.result import PlanResult, stitch
-from planners.steer import PolicyNet, RLSteer, Segment
+from planners.steer import PolicyNet, RLSteer, Segment, gear_mismatch
 from planners.verify import verify
 from scenarios.kinematics import wrap_angle
 
@@ -114,6 +114,17 @@ def env_config_for(policy: PolicyNet) -> dict:
     low = float(policy.observation_space.low[beams + FEATURES.index("v")])
     if low < 0:
         config.update(reverse=True, reverse_speed=-low * defaults["limits"]["v_max"])
+    return config
+
+
+def planning_config(policy: PolicyNet, reverse: bool) -> dict:
+    """The env options to plan with ``policy`` (``env_config_for``), refusing a policy trained for
+    another gear than ``reverse`` asks for: a forward-only policy cannot steer a car that may reverse
+    (nor the other way round), and silently planning forward-only would hide what was asked."""
+    config = env_config_for(policy)
+    problem = gear_mismatch(bool(config.get("reverse", False)), reverse)
+    if problem:
+        raise PlanningError(problem)
     return config
 
 

@@ -259,6 +259,18 @@ def _no_net() -> tuple:
     return _NO_NET[0]
 
 
+def gear_mismatch(policy_reverses: bool, problem_reverses: bool) -> str | None:
+    """What is wrong when a policy trained for one gear steers a problem of the other, or None.
+    The observation's speed bound differs between them, so such a policy would steer blind."""
+    if policy_reverses and not problem_reverses:
+        return ("the policy was trained with reverse gear (reverse: True) and this problem drives forward only: "
+                "plan with config={'reverse': True} (polamp plan --reverse)")
+    if problem_reverses and not policy_reverses:
+        return ("this problem allows reverse gear (reverse: True) and the policy was trained forward-only: plan "
+                "with a reverse-trained policy (docs/training/reverse.md), or without reverse")
+    return None
+
+
 class RLSteer(ControllerSteer):
     """RL-Steer: the rollouts driven by the learned ``policy`` (its MLP inside the loop)."""
 
@@ -271,10 +283,8 @@ class RLSteer(ControllerSteer):
             raise PlanningError(f"the policy gives {policy.n_actions} actions; RL-Steer needs 2 (a, omega)")
         v_index = len(problem.obs_spec.offsets) + FEATURES.index("v")
         if not (np.allclose(ours.low, theirs.low) and np.allclose(ours.high, theirs.high)):
-            reverse = theirs.low[v_index] < 0 <= ours.low[v_index]
-            hint = (" (its speed feature goes below 0: it was trained with reverse on; plan with "
-                    "config={'reverse': True})") if reverse else ""
-            raise PlanningError(f"the policy's observation bounds differ from the env's{hint}")
+            raise PlanningError(gear_mismatch(float(theirs.low[v_index]) < 0, float(ours.low[v_index]) < 0)
+                                or "the policy's observation bounds differ from the env's")
         super().__init__(problem, tolerance, max_steps, controllers.POLICY, np.zeros(0))
         self.policy = policy
 

@@ -4,7 +4,7 @@
     polamp train [--run runs/polamp] [--stages empty,static,dynamic] [--algo ppo|ddpg] [--no-orientation] ...
     polamp train --seeds 0,1,2 [--backend local|ray] [--ray-address auto] --run runs/x   # runs/x/seed-<k>
     polamp evaluate [--checkpoint X.zip] [--tasks fragment0-val,...] [--json out.json]
-    polamp plan [--map map2] [--npcs 20] [--task 0]
+    polamp plan [--map map2] [--npcs 20 | --static] [--scene NAME] [--task 0] [--reverse]
                 [--planner rrt|astar|rrt+wait|astar+wait|astar-cmp|rrt-es|rrt-dwa|rl-rrt|sst|rrtx-dubins] [--out plan]
     polamp reproduce [--smoke] [--report-only] [--out DIR] [--results DIR] [--sweeps NAMES]
 """
@@ -129,14 +129,24 @@ def _plan(args: argparse.Namespace) -> int:
         PlanningError,
         Problem,
         check_policy,
+        check_reverse,
         env_config_for,
         plan,
+        planning_config,
         policy_net,
         settings_for,
+        steers_with_policy,
         uses_policy,
     )
 
-    scene = args.map if args.npcs is None else f"{args.map}-dyn-{args.npcs}"
+    if args.scene is not None and (args.map is not None or args.npcs is not None or args.static):
+        print("polamp plan: --scene names the scene itself; leave out --map, --npcs and --static", file=sys.stderr)
+        return 2
+    if args.scene is not None:
+        scene = args.scene
+    else:
+        base = args.map or "map2"
+        scene = base if args.static else f"{base}-dyn-{20 if args.npcs is None else args.npcs}"
     settings = dict(seed=args.seed, time_limit=args.time_limit, progress=True)
     if args.max_samples is not None:
         settings["max_samples"] = args.max_samples
@@ -144,22 +154,33 @@ def _plan(args: argparse.Namespace) -> int:
         settings["wait"] = args.wait
     try:  # everything that can be refused is, before the (long) search
         tolerance = getattr(settings_for(args.planner, **settings), "tolerance", (0.5, math.pi / 18))
+        if args.reverse:
+            check_reverse(args.planner)
         if uses_policy(args.planner):
             if args.checkpoint is None:
                 check_policy(args.planner, None)  # rl-rrt has no shipped policy
             policy = policy_net(args.checkpoint)
             check_policy(args.planner, policy)
-            problem = Problem.from_scene(scene, args.task, config=env_config_for(policy))
+            if steers_with_policy(args.planner):
+                try:
+                    config = planning_config(policy, args.reverse)
+                except PlanningError as exc:
+                    raise PlanningError(f"{args.checkpoint or 'the shipped policy'}: {exc}") from exc
+            else:  # A*-CMP: the policy is handed over and ignored, the gear is --reverse's
+                config = {**env_config_for(policy), "reverse": args.reverse}
+            problem = Problem.from_scene(scene, args.task, config=config)
         elif args.checkpoint is not None:
             raise PlanningError(f"{args.planner} steers with its own controller; it takes no --checkpoint")
         else:
-            policy, problem = None, Problem.from_scene(scene, args.task)
+            policy = None
+            problem = Problem.from_scene(scene, args.task, config={"reverse": True} if args.reverse else None)
         _output_folder(args.out)
     except (PlanningError, KeyError) as exc:
         print(f"polamp plan: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
         return 2
     result = plan(problem, args.planner, policy, **settings)
-    print(json.dumps({"scene": scene, "task": args.task, "npcs": len(problem.npcs), **result.metrics()}, indent=2))
+    print(json.dumps({"scene": scene, "task": args.task, "npcs": len(problem.npcs), "reverse": args.reverse,
+                      **result.metrics()}, indent=2))
     from planners.show import plot_plan, replay
 
     written = [plot_plan(problem, result, args.out / "plan.png")]
@@ -297,11 +318,15 @@ def main(argv: list[str] | None = None) -> int:
     ship.set_defaults(handler=_ship)
     plan = sub.add_parser("plan",
                           help="plan with POLAMP on a map with moving cars; write plan.png, plan.json, plan.mp4")
-    plan.add_argument("--map", default="map2", help="map1, map2 or map3 (default: map2)")
-    plan.add_argument("--npcs", type=int, default=20,
+    plan.add_argument("--map", default=None, help="map1, map2 or map3 (default: map2)")
+    plan.add_argument("--npcs", type=int, default=None,
                       help="moving cars: a shipped set of 0-70 in steps of 10, on map2 and map3 (default: 20)")
-    plan.add_argument("--static", dest="npcs", action="store_const", const=None,
-                      help="the map's static tasks, no moving cars (map1-3)")
+    plan.add_argument("--static", action="store_true", help="the map's static tasks, no moving cars (map1-3)")
+    plan.add_argument("--scene", default=None,
+                      help="any shipped scene by name instead of --map/--npcs, e.g. lot-stalls (scenarios.available())")
+    plan.add_argument("--reverse", action="store_true",
+                      help="allow reverse gear (the env's reverse: True): astar-cmp drives backwards; rrt and astar "
+                           "need a reverse-trained --checkpoint, and a reverse-trained one needs --reverse")
     plan.add_argument("--task", type=int, default=0, help="task index in the scene")
     plan.add_argument("--planner", default="rrt",
                       help="rrt or astar (the paper's), rrt+wait or astar+wait (may stand 2 s among moving cars), "
