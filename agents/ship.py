@@ -14,7 +14,7 @@ from pathlib import Path
 import polamp_env.config as env_config
 from agents.evaluate import evaluate, sb3_policy
 from agents.policy import OPTIMIZER_ENTRY, SHIPPED, load_policy, write_weights_only
-from agents.train import stage as make_stage
+from agents.train import TrainSettings, policy_env, stage as make_stage
 
 
 def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED) -> dict:
@@ -28,8 +28,9 @@ def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED
     if not source.exists() or stage_name not in state.get("best", {}):
         raise FileNotFoundError(f"{source} (or its entry in state.json) is missing: has the run validated that stage?")
     extra = state["settings"].get("extra", {})
-    write_weights_only(source, out, env_overrides=extra)  # the file says which env its policy observes
-    model = load_policy(out, *env_config.spaces(env_config.resolve(env_config.default_config(), extra)))
+    trained = policy_env([stage_name], TrainSettings(extra=extra))  # the stage's car with the run's options
+    write_weights_only(source, out, env_overrides=trained)  # the file says which env its policy observes
+    model = load_policy(out, *env_config.spaces(env_config.resolve(env_config.default_config(), trained)))
     current = make_stage(stage_name, 1)
     config = {"max_steps": state["settings"]["max_steps"], **current.env, **extra}
     if state["settings"].get("orientation") is False:  # a "w/o theta" run: validated on position only
@@ -49,7 +50,7 @@ def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED
         "history": state["history"],
         "validation_of_this_file": json.loads(result.to_json()),
         "validation_config": {k: v for k, v in config.items() if k != "max_steps"},
-        "env_config": env_config.policy_config(extra),
+        "env_config": trained,
         "shipped": time.strftime("%Y-%m-%d %H:%M"),
         "machine": f"{platform.machine()}, Python {platform.python_version()}, 1 torch thread",
     }
