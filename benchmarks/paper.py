@@ -22,7 +22,7 @@ from typing import IO
 
 import dynamic_maps
 import static_maps
-from planning import fmt, read_rows, summarise
+from planning import fmt, read_rows, scene_sha, summarise
 
 # the paper's static table: SR in %, then TTR, samples and time in % of POLAMP-RRT's on the same map
 PAPER_STATIC = {
@@ -91,14 +91,19 @@ def _series(paths: list[Path], table: tuple) -> dict[str, list[dict]]:
 
 
 def describe_files(results: Results) -> list[str]:
-    """One line per results file: rows, planners, time limits and checkpoints, for a caption."""
+    """One line per results file: rows, planners, time limits and checkpoints, for a caption, and
+    the scenes its rows were made on older versions of (regenerated since)."""
     lines = []
     for kind in KINDS:
         for path in results.files[kind]:
             rows = read_rows(path)
+            stale = sorted({r["scene"].rsplit("-", 1)[0] if "-dyn-" in r["scene"] else r["scene"]
+                            for r in rows if r["scene_sha"] != scene_sha(r["scene"])})
+            older = (f", **made on older versions of {', '.join(stale)}** than the shipped scene files"
+                     if stale else "")
             lines.append(f"{path.name}: {len(rows)} rows, planners {', '.join(sorted({r['planner'] for r in rows}))}, "
                          f"time limit {', '.join(f'{t:g}' for t in sorted({r['time_limit'] for r in rows}))} s, "
-                         f"checkpoint {', '.join(sorted({r['checkpoint'] for r in rows}))}")
+                         f"checkpoint {', '.join(sorted({r['checkpoint'] for r in rows}))}{older}")
     return lines
 
 

@@ -2,13 +2,16 @@
 appended to a JSON-lines file as it finishes, so a rerun of the same command skips what is
 done and an interrupted sweep continues where it stopped.
 
-Each row also records what made it: the checkpoint (its file's sha256), the time limit and
-the planner settings given with ``--settings``; they are part of the resume key. One results
+Each row also records what made it: the checkpoint (its file's sha256), the time limit, the
+planner settings given with ``--settings`` and the scene's version (``scene_sha``, its shipped
+file's sha256); they are part of the resume key. One results
 file holds the rows of one such setting: a rerun with another checkpoint or time limit is
 refused, rather than printing the old rows under the new command's header (it names the
 file and suggests a --results path of its own). Rows written before these fields existed
-were made with the defaults (the shipped static-stage checkpoint, 60 s, no settings) and
-are read as such.
+were made with the defaults (the shipped static-stage checkpoint, 60 s, no settings, the
+scene files of before the rows named theirs: ``LEGACY_SCENE_SHA``) and are read as such. A
+results file whose rows were made on another version of a scene than the shipped one is
+refused, like one of another checkpoint.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
+import scenarios
 from planners import (
     PLANNERS,
     PlanningError,
@@ -43,6 +47,9 @@ from report import BENCHMARKS_MD, ROOT
 
 DEFAULT_TIME_LIMIT = 60.0
 QUERY_KEYS = ("planner", "scene", "task", "seed")
+# the scene files rows were made on before rows recorded theirs: the dynamic maps' NPC scripts
+# then ended at 60 s (they drive to 150 s since); every other shipped scene file is unchanged
+LEGACY_SCENE_SHA = {"map2-dyn": "2ee4290aecf11927", "map3-dyn": "85ca272e0e52b61d"}
 
 
 class ResultsError(ValueError):
@@ -74,6 +81,20 @@ def _shipped_id() -> str:
     return checkpoint_id(None)
 
 
+@functools.cache
+def scene_sha(scene: str) -> str:
+    """The first 16 hex digits of the sha256 of the shipped file a scene name reads: a row made on
+    another version of the scene (regenerated NPC scripts, say) is another row."""
+    try:
+        return hashlib.sha256(scenarios.source(scene).read_bytes()).hexdigest()[:16]
+    except KeyError as exc:
+        raise ResultsError(exc.args[0]) from None
+
+
+def _legacy_scene_sha(scene: str) -> str:
+    return LEGACY_SCENE_SHA.get(scenarios.source(scene).name.split(".json")[0]) or scene_sha(scene)
+
+
 def made_with(checkpoint: str | Path | None, time_limit: float, settings: dict | None = None) -> dict:
     """The fields of a row that say what made it: they change the results, so they are in the key."""
     return {"checkpoint": checkpoint_id(checkpoint), "time_limit": float(time_limit),
@@ -85,7 +106,7 @@ def _made(row: dict) -> tuple:
 
 
 def _key(row: dict) -> tuple:
-    return tuple(row[k] for k in QUERY_KEYS) + _made(row)
+    return tuple(row[k] for k in QUERY_KEYS) + (row["scene_sha"],) + _made(row)
 
 
 def _describe(row: dict) -> str:
@@ -125,6 +146,8 @@ def _load(path: Path) -> tuple[list[dict], int | None]:
             row.setdefault("checkpoint", _shipped_id())
             row.setdefault("time_limit", DEFAULT_TIME_LIMIT)
             row.setdefault("settings", {})
+            if "scene_sha" not in row:
+                row["scene_sha"] = _legacy_scene_sha(row["scene"])
             rows.append(row)
         offset += len(line)
     return rows, None
@@ -144,7 +167,15 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
         raise PlanningError("the sweep sets seed and time_limit itself; leave them out of the planner settings")
     given = _settings_per_planner(sorted({q["planner"] for q in queries}), settings, time_limit)
     made = made_with(checkpoint, time_limit, settings)
+    queries = [{**q, "scene_sha": scene_sha(q["scene"])} for q in queries]
     rows, torn = _load(results)
+    stale = [r for r in rows if r["scene_sha"] != scene_sha(r["scene"])]
+    if stale:
+        raise ResultsError(
+            f"{results} holds {len(stale)} row{'s' if len(stale) > 1 else ''} made on another version of "
+            f"{', '.join(sorted({r['scene'] for r in stale})[:3])} (scene file sha256 {stale[0]['scene_sha']}, "
+            f"shipped now: {scene_sha(stale[0]['scene'])}). One results file holds one version's rows: give this "
+            f"run its own file (--results), or delete {results} to redo it.")
     others = [r for r in rows if _made(r) != _made(made)]
     if others:
         own = results.with_name(f"{results.stem}-{made['checkpoint'][:8]}-t{time_limit:g}{results.suffix}")

@@ -34,7 +34,7 @@ import ddpg_table
 import dynamic_maps
 import paper
 import static_maps
-from planning import DEFAULT_TIME_LIMIT, ResultsError, checkpoint_id, read_rows
+from planning import DEFAULT_TIME_LIMIT, ResultsError, checkpoint_id, read_rows, scene_sha
 from report import BENCHMARKS_MD, ROOT, shown, write_section
 
 BENCHMARKS = Path(__file__).resolve().parent
@@ -111,7 +111,8 @@ SMOKE = (
 
 def check(sweep: Sweep, path: Path) -> list[str]:
     """Why ``sweep`` would not resume the results file at ``path`` (nothing if it would, or if
-    there is no file yet): rows of another checkpoint, time limit, settings, planner or more seeds."""
+    there is no file yet): rows of another checkpoint, time limit, settings, planner, more seeds
+    or another version of a scene."""
     rows = read_rows(path)
     problems = []
     shipped = checkpoint_id(None)
@@ -119,6 +120,10 @@ def check(sweep: Sweep, path: Path) -> list[str]:
         other = sorted({str(r[key]) for r in rows if r[key] != want})
         if other:
             problems.append(f"rows with {key} {', '.join(other)} (this sweep: {want})")
+    stale = sorted({r["scene"] for r in rows if r["scene_sha"] != scene_sha(r["scene"])})
+    if stale:
+        problems.append(f"rows made on another version of {', '.join(stale[:3])}{' ...' if len(stale) > 3 else ''} "
+                        "than the shipped scene files (delete the file to redo it)")
     strangers = sorted({r["planner"] for r in rows} - set(sweep.planners))
     if strangers:
         problems.append(f"rows of planners {', '.join(strangers)} (this sweep: {', '.join(sweep.planners)})")

@@ -20,7 +20,7 @@ from scenarios.kinematics import CarShape, VehicleLimits
 from scenarios.scene import Box, NPCScript, Scene, Task
 
 __all__ = ["Box", "CarShape", "NPCScript", "Scene", "SceneError", "Task", "VehicleLimits",
-           "available", "load", "read", "write"]
+           "available", "load", "read", "source", "write"]
 
 DATA = Path(__file__).parent / "data"
 NPC_COUNTS = tuple(range(0, 71, 10))
@@ -39,6 +39,19 @@ def available() -> list[str]:
     names |= {f"fragment{m.group(1)}" for n in names if (m := re.fullmatch(r"fragment(\d+)-val", n))}
     names |= {f"{n[:-4]}-dyn-{k}" for n in names if n in ("map2-dyn", "map3-dyn") for k in NPC_COUNTS}
     return sorted(names, key=lambda n: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", n)])
+
+
+def source(name: str) -> Path:
+    """The shipped file a scene name is read from (``map2-dyn-30`` from ``map2-dyn.json.gz``,
+    ``fragment3`` from ``fragment3-val.json``): its bytes are the scene's version."""
+    files = _files()
+    if name in files:
+        return files[name]
+    if (m := _DYNAMIC.fullmatch(name)) and int(m.group(2)) in NPC_COUNTS and f"{m.group(1)}-dyn" in files:
+        return files[f"{m.group(1)}-dyn"]
+    if _FRAGMENT.fullmatch(name) and f"{name}-val" in files:
+        return files[f"{name}-val"]
+    raise KeyError(f"no shipped scene {name!r}; available: {', '.join(available())}")
 
 
 def load(name: str) -> Scene:

@@ -33,6 +33,9 @@ DYNAMIC_PAIRS = {
     "map3": [((5, 5, math.pi / 2), (95, 55, 0.0)), ((5, 55, 0.0), (95, 15, 0.0))],
 }
 DYNAMIC_SETS, DYNAMIC_MAX_NPCS, DYNAMIC_DURATION = 5, 70, 60.0
+# the scripts drawn for DYNAMIC_DURATION then drive on to this: a plan among 50 cars takes up to
+# about 65 s, and cars that stop for good at 60 s block the aisles (the sweep then measured blockades)
+DYNAMIC_EXTENDED_DURATION = 150.0
 # like the authors' obstacle, the one-NPC car keeps its heading and changes only its speed
 ONE_NPC_STYLE = gen.NPCStyle(min_speed=0.0, max_speed=2.0, steer=0.0, candidates=8, fallback=0.0,
                               backtracks=0, lookahead=0.0)
@@ -136,8 +139,11 @@ def _authors_npc(rng, task: Task, obstacle: np.ndarray, boxes, box_c, stats: dic
     return NPCScript(s, controls)
 
 
-def dynamic_map(name: str, reference: Path) -> Scene:
-    """Map2 or Map3 with the authors' two start-goal pairs and 5 sets of 70 NPCs each.
+def dynamic_map(name: str, reference: Path, placed: list[tuple[list[NPCScript], dict]] | None = None) -> Scene:
+    """Map2 or Map3 with the authors' two start-goal pairs and 5 sets of 70 NPCs each: placed
+    with scripts of DYNAMIC_DURATION (``placed``: those sets and their counts, as
+    ``gen.place_npcs`` gave them, when they are at hand), then driven on to
+    DYNAMIC_EXTENDED_DURATION.
 
     ``scenarios.load("map2-dyn-30")`` keeps the first 30 NPCs of every set: the sets are
     nested, so a scene with more NPCs holds the NPCs of every smaller one.
@@ -149,14 +155,25 @@ def dynamic_map(name: str, reference: Path) -> Scene:
     tasks, stats = [], []
     for j in range(DYNAMIC_SETS):
         seed = [int(name[-1]), j]
-        npcs, info = gen.place_npcs(np.random.default_rng(seed), DYNAMIC_MAX_NPCS, BIG, base.boxes, robot_poses,
-                                    duration=DYNAMIC_DURATION)
-        stats.append({"set": j, "seed": seed, **info})
+        if placed is None:
+            npcs, info = gen.place_npcs(np.random.default_rng(seed), DYNAMIC_MAX_NPCS, BIG, base.boxes, robot_poses,
+                                        duration=DYNAMIC_DURATION)
+        else:
+            npcs, info = placed[j]
+        longer = [*seed, int(DYNAMIC_EXTENDED_DURATION)]
+        npcs, more = gen.extend_npcs(np.random.default_rng(longer), npcs, BIG, base.boxes, robot_poses,
+                                     DYNAMIC_EXTENDED_DURATION)
+        stats.append({"set": j, "seed": seed, **info, "extended": {"seed": longer, **more}})
         tasks += [Task(start, goal, tuple(npcs)) for start, goal in pairs]
     meta = {"source": "start-goal pairs of the authors' dynamic experiments (reference README), "
                       "boxes from maps/static_experiments_map" + str(int(name[-1]) - 1),
-            "pose_reading": "body centre", "npc_generator": "scenarios.generators.place_npcs",
-            "npc_duration_s": DYNAMIC_DURATION, "npc_sets": stats,
+            "pose_reading": "body centre",
+            "npc_generator": "scenarios.generators.place_npcs, then scenarios.generators.extend_npcs",
+            "npc_duration_s": DYNAMIC_EXTENDED_DURATION,
+            "npc_extension": f"scripts drawn for {DYNAMIC_DURATION:g} s (the scenes' before 2026-12-16), then "
+                             f"driven on to {DYNAMIC_EXTENDED_DURATION:g} s; a car with no way on had its last "
+                             "rows drawn again (npcs_with_rows_redrawn)",
+            "npc_sets": stats,
             "task_order": "set 0 pair 0, set 0 pair 1, set 1 pair 0, ..."}
     return Scene(f"{name}-dyn", BIG, base.boxes, tuple(tasks), 10, meta)
 

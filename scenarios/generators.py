@@ -293,6 +293,42 @@ def place_npcs(
     return npcs, {"npcs": count, "npcs_full_duration": full, "npcs_replaced": replaced}
 
 
+def extend_npcs(
+    rng: np.random.Generator, npcs: Sequence[NPCScript], size: tuple[float, float], boxes: Sequence[Box],
+    robot_poses: Sequence[np.ndarray], duration: float, style: NPCStyle = NPCStyle(), clearance: float = 1.0,
+    attempts: int = 20, cuts: Sequence[int] = (5, 10, 20, 30), control_period: int = 10,
+    limits: VehicleLimits = VehicleLimits(), shape: CarShape = CarShape(),
+) -> tuple[list[NPCScript], dict]:
+    """The NPCs of :func:`place_npcs` driving on to ``duration``: each script's rows but its final
+    braking row are kept as given and rows are drawn after them by :func:`npc_script`'s rules, up
+    to ``attempts`` times for one that drives the full duration. A car that finds no way on from
+    where its old script ended (facing a wall, say) gets its last ``cuts[0]`` rows drawn again,
+    then its last ``cuts[1]``, ... (``attempts // 4`` tries each): only those cars' scripts
+    change before the old end. The longest script found is kept. Returns the NPCs and counts
+    (how many drove the full new duration, how many had rows of their old script drawn again)."""
+    box_c = corners_of(boxes)
+    robots = car_rect(np.array(robot_poses).reshape(-1, 5), clearance, shape)
+    out, full, cut = [], 0, 0
+    for npc in npcs:
+        kept = np.asarray(npc.controls)[:-1]  # the braking row ends the old script
+        best = None
+        for back, tries in ((0, attempts), *((c, max(attempts // 4, 1)) for c in cuts if c < len(kept))):
+            for _ in range(tries):
+                controls, completed = npc_script(rng, np.asarray(npc.state), size, box_c, duration, style,
+                                                 kept[:len(kept) - back], robots, None,
+                                                 control_period=control_period, limits=limits, shape=shape)
+                if best is None or len(controls) > len(best[0]):
+                    best = (controls, completed, back)
+                if completed:
+                    break
+            if best[1]:
+                break
+        full += best[1]
+        cut += best[2] > 0
+        out.append(NPCScript(npc.state, best[0]))
+    return out, {"npcs": len(npcs), "npcs_full_duration": full, "npcs_with_rows_redrawn": cut}
+
+
 def adversarial_npc(
     rng: np.random.Generator, task: Task, size: tuple[float, float], boxes: Sequence[Box],
     robot_speed: tuple[float, float] = (2.0, 3.0), crossing: tuple[float, float] = (0.3, 0.8),

@@ -128,6 +128,45 @@ def test_placed_npcs_are_valid_and_clear_of_boxes():
     assert info["npcs"] == 4 and 0 <= info["npcs_full_duration"] <= 4
 
 
+def test_extended_npcs_keep_their_first_rows_and_drive_on():
+    """extend_npcs: the old script's rows but its final brake are kept as given, the new rows
+    drive to the new duration inside the map and off the boxes (checked with shapely), and the
+    same seed gives the same scripts."""
+    robot = [np.array([3.75, 5.0, math.pi / 2, 0, 0]), np.array([93.75, 55.0, math.pi / 2, 0, 0])]
+    npcs, _ = generators.place_npcs(np.random.default_rng(4), 3, (100.0, 60.0), MAP2_BOXES, robot, duration=10.0,
+                                    style=FAST)
+    longer, info = generators.extend_npcs(np.random.default_rng(7), npcs, (100.0, 60.0), MAP2_BOXES, robot, 30.0,
+                                          style=FAST)
+    again, _ = generators.extend_npcs(np.random.default_rng(7), npcs, (100.0, 60.0), MAP2_BOXES, robot, 30.0,
+                                      style=FAST)
+    assert info["npcs"] == 3 and info["npcs_full_duration"] == 3 and info["npcs_with_rows_redrawn"] == 0
+    scene = Scene("m", (100.0, 60.0), MAP2_BOXES)
+    for old, new, same_again in zip(npcs, longer, again):
+        np.testing.assert_array_equal(new.state, old.state)
+        np.testing.assert_array_equal(new.controls[:len(old.controls) - 1], old.controls[:-1])
+        assert len(new.controls) == 30 + 1                      # 1 s rows to 30 s, then the brake row
+        np.testing.assert_array_equal(new.controls[-1], [-5.0, 0.0])
+        np.testing.assert_array_equal(same_again.controls, new.controls)
+        assert npc_path_clear(scene, new, 320, stride=2)
+        path, _ = simulate(new.state, new.controls, 320, 10)
+        assert ((path[:, 0] > 0) & (path[:, 0] < 100) & (path[:, 1] > 0) & (path[:, 1] < 60)).all()
+
+
+def test_an_npc_with_no_way_on_gets_its_last_rows_drawn_again():
+    """A car whose old script ends 3 m from the map's edge at 4 m/s cannot turn away (it brakes
+    to a stand and has no reverse): its last 5 rows are drawn again, the first one kept."""
+    from scenarios.scene import NPCScript
+
+    npc = NPCScript(np.array([70.0, 30.0, 0.0, 4.0, 0.0]), np.array([[0.0, 0.0]] * 6 + [[-5.0, 0.0]]))
+    robot = [np.array([5.0, 5.0, 0, 0, 0]), np.array([10.0, 55.0, 0, 0, 0])]
+    (new,), info = generators.extend_npcs(np.random.default_rng(0), [npc], (100.0, 60.0), [], robot, 30.0)
+    assert info == {"npcs": 1, "npcs_full_duration": 1, "npcs_with_rows_redrawn": 1}
+    np.testing.assert_array_equal(new.controls[0], [0.0, 0.0])
+    assert len(new.controls) == 31 and not np.array_equal(new.controls[1:6], npc.controls[1:6])
+    path, _ = simulate(new.state, new.controls, 320, 10)
+    assert ((path[:, 0] > 0) & (path[:, 0] < 100) & (path[:, 1] > 0) & (path[:, 1] < 60)).all()
+
+
 def test_parking_lot():
     lot = generators.parking_lot(np.random.default_rng(5), n_tasks=6)
     again = generators.parking_lot(np.random.default_rng(5), n_tasks=6)

@@ -44,11 +44,33 @@ def test_old_rows_count_as_made_with_the_defaults(planning, tmp_path):
 
 
 def test_the_committed_results_still_report(planning):
-    for name in ("static_maps.jsonl", "dynamic_maps.jsonl"):
-        path = BENCHMARKS / "results" / name
-        rows = planning.read_rows(path)
-        queries = [{k: r[k] for k in planning.QUERY_KEYS} for r in rows]
-        assert len(planning.run_sweep(queries, path, None, 60.0, run=False)) == len(rows) > 0
+    path = BENCHMARKS / "results" / "static_maps.jsonl"
+    rows = planning.read_rows(path)
+    queries = [{k: r[k] for k in planning.QUERY_KEYS} for r in rows]
+    assert len(planning.run_sweep(queries, path, None, 60.0, run=False)) == len(rows) > 0
+
+
+def test_rows_of_another_version_of_a_scene_are_refused(planning, tmp_path):
+    """The committed dynamic rows were made on the dynamic maps' 60 s NPC scripts (their rows
+    name no scene version: they read as LEGACY_SCENE_SHA's); the scripts drive to 150 s since,
+    so those rows are neither tabulated as the shipped scenes' nor taken as done for them.
+    A row naming the shipped version is."""
+    import scenarios
+
+    dynamic = planning.read_rows(BENCHMARKS / "results" / "archive" / "dynamic_maps-60s-scripts.jsonl")
+    assert {r["scene_sha"] for r in dynamic} == set(planning.LEGACY_SCENE_SHA.values())
+    query = {"planner": "rrt", "scene": "map2-dyn-20", "task": 0, "seed": 0}
+    legacy = write_rows(tmp_path / "old.jsonl", [old_row(**query)])
+    with pytest.raises(planning.ResultsError, match="made on another version of map2-dyn-20 .*delete"):
+        planning.run_sweep([query], legacy, None, 60.0, run=False)
+    shipped = planning.scene_sha("map2-dyn-20")
+    assert shipped == planning.hashlib.sha256(scenarios.source("map2-dyn").read_bytes()).hexdigest()[:16]
+    assert shipped != planning.LEGACY_SCENE_SHA["map2-dyn"] and planning.scene_sha("map2-dyn-70") == shipped
+    current = write_rows(tmp_path / "new.jsonl", [old_row(**query, scene_sha=shipped)])
+    assert len(planning.run_sweep([query], current, None, 60.0, run=False)) == 1
+    # static rows without a version are the shipped files' (those were not regenerated)
+    assert planning.read_rows(write_rows(tmp_path / "s.jsonl", [old_row()]))[0]["scene_sha"] == \
+        planning.scene_sha("map1")
 
 
 @pytest.mark.parametrize("run", [False, True], ids=["report-only", "run"])
