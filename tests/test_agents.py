@@ -174,3 +174,18 @@ def test_a_checkpoint_carries_the_env_it_was_trained_in(tmp_path):
     assert env_config.policy_config({**predict, "reward_weights": [1.0, 5.0, 1.0, 1.0, 1.0, 1.0, 1.0]}) == predict
     with pytest.raises(env_config.ConfigError, match="unknown config key 'lidarr'"):
         env_config.policy_config({"lidarr": {}})
+
+
+def test_shipped_dynamic_checkpoint_records_its_lidar_and_waits_for_cars():
+    """The campaign's shipped policy observes the predictive lidar, which its file records (so
+    planners build it unasked), and does well on 60 one-NPC validation tasks at the paper's
+    tolerance: it shipped at 62.5 % on all 240 (the static-stage policy: 23.8 %)."""
+    from agents.policy import DYNAMIC, trained_env_config
+    from planners import env_config_for, policy_net
+
+    predict = {"lidar": {"predict": [1.0, 2.0]}}
+    assert trained_env_config(load_policy(DYNAMIC)) == predict
+    assert env_config_for(policy_net(DYNAMIC)) == predict
+    model = load_policy(DYNAMIC, *env_config.spaces(env_config.resolve(env_config.default_config(), predict)))
+    result = evaluate(sb3_policy(model), [f"fragment{k}-dyn-val" for k in range(3)], predict)
+    assert result.success_rate >= 0.55, result  # measured: 68.3 %
