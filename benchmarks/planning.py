@@ -91,6 +91,7 @@ def scene_sha(scene: str) -> str:
         raise ResultsError(exc.args[0]) from None
 
 
+@functools.cache
 def _legacy_scene_sha(scene: str) -> str:
     return LEGACY_SCENE_SHA.get(scenarios.source(scene).name.split(".json")[0]) or scene_sha(scene)
 

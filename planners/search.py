@@ -92,10 +92,12 @@ def env_config_for(policy: PolicyNet) -> dict:
             expected = spaces(resolve(default_config(), policy.env_config))
         except ConfigError as exc:
             raise PlanningError(f"the policy's recorded env config {policy.env_config} is unusable: {exc}") from exc
-        if not all(_same_box(got, want) for got, want in zip((obs, act), expected)):
-            raise PlanningError(f"the policy records env config {policy.env_config}, whose spaces are "
-                                f"{_space(expected[0])} and {_space(expected[1])}, but it observes {_space(obs)} "
-                                f"and acts in {_space(act)}: its checkpoint is inconsistent")
+        from agents.policy import CheckpointError, check_spaces
+
+        try:
+            check_spaces(policy, *expected, f"the policy recording env config {policy.env_config}")
+        except CheckpointError as exc:
+            raise PlanningError(f"{exc}: its checkpoint is inconsistent") from exc
         return dict(policy.env_config)
     defaults = default_config()
     beams = int(defaults["lidar"]["beams"])
@@ -126,11 +128,6 @@ def planning_config(policy: PolicyNet, reverse: bool) -> dict:
     if problem:
         raise PlanningError(problem)
     return config
-
-
-def _same_box(got: gym.Space, want: gym.spaces.Box) -> bool:
-    return (isinstance(got, gym.spaces.Box) and got.shape == want.shape
-            and np.allclose(got.low, want.low) and np.allclose(got.high, want.high))
 
 
 class Tree:
