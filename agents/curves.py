@@ -14,7 +14,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 def plot_curves(runs: dict[str, str | Path], out: str | Path, max_steps: float | None = None) -> Path:
     """Validation success (at the tolerance in force and at the paper's) and training return
     against steps, one line style per run; stage changes are marked. A run is its folder or
-    its state file (e.g. a record under docs/training/); ``max_steps`` cuts every run there, to
+    its state file (e.g. a record under docs/training/), a continued run shifted by the steps behind the
+    checkpoint it began from (``init_steps``); ``max_steps`` cuts every run at that many of its own steps, to
     compare runs at equal steps."""
     fig, (ax_s, ax_r) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     for label, run in runs.items():
@@ -23,7 +24,9 @@ def plot_curves(runs: dict[str, str | Path], out: str | Path, max_steps: float |
         h = [e for e in state["history"] if max_steps is None or e["timesteps"] <= max_steps]
         if not h:
             continue
-        steps = [e["timesteps"] / 1e6 for e in h]
+        # a run continued from another's checkpoint is drawn where its lineage stands
+        offset = state.get("init_steps") or 0
+        steps = [(offset + e["timesteps"]) / 1e6 for e in h]
         line, = ax_s.plot(steps, [100 * e["success"] for e in h], label=f"{label}: success at the stage's tolerance")
         ax_s.plot(steps, [100 * e["success_paper_tolerance"] for e in h], "--", color=line.get_color(),
                   label=f"{label}: success at 0.3 m / 10 deg")
@@ -31,8 +34,8 @@ def plot_curves(runs: dict[str, str | Path], out: str | Path, max_steps: float |
                   color=line.get_color(), label=label)
         for s in (s for s in state["stages"] if max_steps is None or s["end_timesteps"] <= max_steps):
             for ax in (ax_s, ax_r):
-                ax.axvline(s["end_timesteps"] / 1e6, color=line.get_color(), alpha=0.3)
-            ax_s.text(s["end_timesteps"] / 1e6, 2, f" end of {s['stage']}", rotation=90, fontsize=7)
+                ax.axvline((offset + s["end_timesteps"]) / 1e6, color=line.get_color(), alpha=0.3)
+            ax_s.text((offset + s["end_timesteps"]) / 1e6, 2, f" end of {s['stage']}", rotation=90, fontsize=7)
     ax_s.set_ylabel("validation success (%)")
     ax_s.set_ylim(0, 100)
     ax_s.axhline(80, color="grey", lw=0.5, ls=":")

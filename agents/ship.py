@@ -14,19 +14,24 @@ from pathlib import Path
 import polamp_env.config as env_config
 from agents.evaluate import evaluate, sb3_policy
 from agents.policy import OPTIMIZER_ENTRY, SHIPPED, load_policy, write_weights_only
-from agents.train import TrainSettings, policy_env, stage as make_stage
+from agents.train import TrainSettings, policy_env, run_init_steps, stage as make_stage
 
 
-def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED) -> dict:
-    """Copy ``best-<stage>.zip`` of the run to ``out`` as weights only (no optimiser state) and
-    write ``<out>.json`` beside it: the command, the run's per-stage steps, wall time and
-    validation success, and a fresh evaluation of the copied file on the stage's validation
-    set at the paper's tolerance."""
+def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED, latest: bool = False) -> dict:
+    """Copy ``best-<stage>.zip`` of the run (``latest``: its ``latest.zip``) to ``out`` as weights
+    only (no optimiser state) and write ``<out>.json`` beside it: the command, the run's per-stage
+    steps, wall time and validation success, the steps behind the copied file, and a fresh
+    evaluation of it on the stage's validation set at the paper's tolerance. A run folder does
+    not outlive the machine it trained on; a campaign's ``latest`` copied into the repository is
+    what the next session continues it from (``polamp train --init-from``)."""
     run = Path(run_dir)
-    source = run / f"best-{stage_name}.zip"
+    source = run / ("latest.zip" if latest else f"best-{stage_name}.zip")
     state = json.loads((run / "state.json").read_text())
     if not source.exists() or stage_name not in state.get("best", {}):
-        raise FileNotFoundError(f"{source} (or its entry in state.json) is missing: has the run validated that stage?")
+        raise FileNotFoundError(f"{source} (or the stage's entry in state.json) is missing: has the run validated "
+                                f"stage {stage_name}?")
+    timesteps = state["timesteps"] if latest else state["best"][stage_name]["timesteps"]
+    init_steps = run_init_steps(state) or 0
     extra = state["settings"].get("extra", {})
     trained = policy_env([stage_name], TrainSettings(extra=extra))  # the stage's car with the run's options
     write_weights_only(source, out, env_overrides=trained)  # the file says which env its policy observes
@@ -46,6 +51,9 @@ def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED
         "made_by": command,
         "settings": state["settings"],
         "best": state["best"][stage_name],
+        "timesteps": timesteps,  # of the copied file, in its run
+        "init_steps": init_steps,  # behind the checkpoint its run began from
+        "lineage_timesteps": init_steps + timesteps,
         "stages_completed": state["stages"],
         "history": state["history"],
         "validation_of_this_file": json.loads(result.to_json()),

@@ -251,6 +251,42 @@ def policy_env(names: list[str], settings: TrainSettings) -> dict:
     return envs[names[0]]
 
 
+def checkpoint_steps(path: str | Path) -> int | None:
+    """The training steps behind the checkpoint at ``path``, so that a run continued from it
+    (``--init-from``: a new run folder, as when a campaign moves to a new machine) counts its
+    steps on: from the record beside a shipped file (``<name>.json``, its ``lineage_timesteps``,
+    else its run's best step), or from the ``state.json`` of the run folder it lies in
+    (``latest.zip``: the run's steps; ``best-<stage>.zip``: that best's). None where neither says."""
+    path = Path(path)
+    record = path.with_suffix(".json")
+    if record.exists():
+        data = json.loads(record.read_text())
+        if "lineage_timesteps" in data:
+            return int(data["lineage_timesteps"])
+        if "best" in data and "timesteps" in data["best"]:
+            return int(data["best"]["timesteps"])
+    state_path = path.parent / "state.json"
+    if state_path.exists():
+        state = json.loads(state_path.read_text())
+        before = run_init_steps(state) or 0
+        if path.name == "latest.zip":
+            return before + int(state["timesteps"])
+        best = state.get("best", {}).get(path.stem.removeprefix("best-"))
+        if path.name.startswith("best-") and best:
+            return before + int(best["timesteps"])
+    return None
+
+
+def run_init_steps(state: dict) -> int | None:
+    """The steps behind the checkpoint a run was initialised from (0 for a run from scratch), kept
+    in its state as ``init_steps``; a run begun before that was recorded gets it from its
+    ``init_from`` now. A run's own ``timesteps`` count from 0; its lineage's are the two added."""
+    if "init_steps" not in state:
+        init = state["settings"].get("init_from")
+        state["init_steps"] = 0 if not init else checkpoint_steps(init)
+    return state["init_steps"]
+
+
 def tolerance_schedule(orientation: bool = True) -> list[tuple[float, float]]:
     """The tolerance steps (m, rad); without orientation each step takes any heading (pi)."""
     return [(d, h if orientation else math.pi) for d, h in TOLERANCES]
@@ -397,6 +433,8 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
     first = start_index(tolerances, settings.start_tolerance)
     if not state["history"] and state["timesteps"] == 0:
         state["tolerance"] = first
+    if run_init_steps(state):
+        log(f"{run} continues a checkpoint trained {state['init_steps']:,} steps before it")
     model = None
     while state["stage"] < len(names):
         current = stage(names[state["stage"]], settings.n_empty_tasks, settings.goal_bearing)
@@ -409,6 +447,7 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
                 stamp_env_config(model, policy_env(names, settings))  # a checkpoint saved before models carried it
                 state.setdefault("resumes", []).append(
                     {"timesteps": state["timesteps"], "learning_rate": settings.learning_rate,
+                     "final_learning_rate": settings.final_learning_rate,
                      "ent_coef": settings.ent_coef, "n_epochs": settings.n_epochs, "batch_size": settings.batch_size})
             else:
                 model = new_model(venv, settings, run / "tb")

@@ -40,7 +40,7 @@ def _train(args: argparse.Namespace) -> int:
     from agents.train import TrainSettings, train
 
     settings = TrainSettings(n_envs=args.envs, batch_size=args.batch_size, n_epochs=args.epochs,
-                             learning_rate=args.learning_rate,
+                             learning_rate=args.learning_rate, final_learning_rate=args.final_learning_rate,
                              eval_every=args.eval_every, stage_budget=args.stage_budget, seed=args.seed,
                              stages=tuple(args.stages.split(",")), curriculum=not args.no_curriculum,
                              extra=json.loads(args.env_config), gamma=args.gamma, ent_coef=args.ent_coef,
@@ -119,7 +119,7 @@ def _ship(args: argparse.Namespace) -> int:
     from agents.ship import ship
 
     out = SHIPPED if args.out is None else CHECKPOINTS / args.out
-    record = ship(args.run, args.stage, command=args.command, out=out)
+    record = ship(args.run, args.stage, command=args.command, out=out, latest=args.latest)
     print(json.dumps(record["validation_of_this_file"], indent=2))
     return 0
 
@@ -244,6 +244,8 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--epochs", type=int, default=5, help="PPO epochs per rollout")
     train.add_argument("--gamma", type=float, default=0.99)
     train.add_argument("--learning-rate", type=float, default=3e-4)
+    train.add_argument("--final-learning-rate", type=float, default=1e-4,
+                       help="the rate at the schedule's last tolerance step, 0.3 m (default 1e-4)")
     train.add_argument("--ent-coef", type=float, default=0.0)
     train.add_argument("--normalize-reward", action="store_true", help="train on rewards scaled by VecNormalize")
     train.add_argument("--eval-every", type=int, default=500_000)
@@ -315,6 +317,8 @@ def main(argv: list[str] | None = None) -> int:
     ship.add_argument("--stage", default="empty")
     ship.add_argument("--command", required=True, help="the command that made the run (for the record)")
     ship.add_argument("--out", default=None, help="file name under agents/checkpoints (default: polamp_ppo.zip)")
+    ship.add_argument("--latest", action="store_true",
+                      help="copy the run's latest.zip, not its best: a campaign's resume point for the next machine")
     ship.set_defaults(handler=_ship)
     plan = sub.add_parser("plan",
                           help="plan with POLAMP on a map with moving cars; write plan.png, plan.json, plan.mp4")

@@ -118,10 +118,10 @@ def test_start_tolerance_starts_the_schedule_there(tmp_path):
     from agents.train import TOLERANCES
 
     settings = TrainSettings(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512,
-                             stages=("empty",), n_empty_tasks=200, start_tolerance=0.3)
+                             stages=("empty",), n_empty_tasks=200, start_tolerance=0.3, final_learning_rate=5e-5)
     state = train(tmp_path / "run", settings, log=lambda *a: None)
     first = state["history"][0]
-    assert first["tolerance"] == 0.3 and first["learning_rate"] == settings.final_learning_rate
+    assert first["tolerance"] == 0.3 and first["learning_rate"] == 5e-5
     assert first["success"] == first["success_paper_tolerance"]
     with pytest.raises(ValueError, match="not a step of the schedule; its steps are 1, 0.6, 0.45, 0.3 m"):
         train(tmp_path / "other", TrainSettings(start_tolerance=0.5), log=lambda *a: None)
@@ -174,6 +174,34 @@ def test_a_checkpoint_carries_the_env_it_was_trained_in(tmp_path):
     assert env_config.policy_config({**predict, "reward_weights": [1.0, 5.0, 1.0, 1.0, 1.0, 1.0, 1.0]}) == predict
     with pytest.raises(env_config.ConfigError, match="unknown config key 'lidarr'"):
         env_config.policy_config({"lidarr": {}})
+
+
+def test_a_run_continued_from_a_copied_latest_counts_its_lineage_steps(tmp_path):
+    """A campaign moves to a new machine as its latest weights (``ship(latest=True)``): the run
+    continued from that copy (a new folder) records the steps behind it, the next copy adds its
+    own, and a checkpoint nobody recorded says None rather than 0."""
+    from agents.ship import ship
+    from agents.train import checkpoint_steps
+
+    tiny = dict(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=1024, stages=("empty",),
+                n_empty_tasks=200)
+    first = train(tmp_path / "a", TrainSettings(**tiny), log=lambda *a: None)
+    assert first["init_steps"] == 0 and first["timesteps"] == 1024  # 2 rollouts of 8 x 64
+    assert checkpoint_steps(tmp_path / "a" / "latest.zip") == 1024
+    assert checkpoint_steps(tmp_path / "a" / "best-empty.zip") == first["best"]["empty"]["timesteps"]
+    record = ship(tmp_path / "a", "empty", command="test", out=tmp_path / "copies" / "a.zip", latest=True)
+    assert (record["timesteps"], record["init_steps"], record["lineage_timesteps"]) == (1024, 0, 1024)
+    assert checkpoint_steps(tmp_path / "copies" / "a.zip") == 1024
+
+    second = train(tmp_path / "b", TrainSettings(**{**tiny, "stage_budget": 512,
+                                                    "init_from": str(tmp_path / "copies" / "a.zip")}),
+                   log=lambda *a: None)
+    assert second["init_steps"] == 1024 and second["timesteps"] == 512
+    record = ship(tmp_path / "b", "empty", command="test", out=tmp_path / "copies" / "b.zip", latest=True)
+    assert record["lineage_timesteps"] == 1536 and checkpoint_steps(tmp_path / "copies" / "b.zip") == 1536
+    (tmp_path / "bare").mkdir()
+    load_policy(tmp_path / "copies" / "b.zip").save(tmp_path / "bare" / "c.zip")
+    assert checkpoint_steps(tmp_path / "bare" / "c.zip") is None
 
 
 def test_shipped_dynamic_checkpoint_records_its_lidar_and_waits_for_cars():
