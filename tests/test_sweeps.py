@@ -159,3 +159,38 @@ def test_a_torn_line_inside_the_file_is_an_error_naming_file_and_line(planning, 
     with pytest.raises(planning.ResultsError,
                        match=rf"^{re.escape(str(results))}, line 2: not a JSON row, and not the last"):
         planning.run_sweep([QUERY], results, None, 60.0, run=False)
+
+
+def run_tune(*flags: str):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, str(BENCHMARKS / "tune_map1.py"), *flags], capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_the_tuning_benchmark_names_an_unknown_variant():
+    out = run_tune("--variants", "default,wider_goal", "--report-only")
+    assert out.returncode != 0 and "unknown wider_goal" in out.stderr
+
+
+def test_the_tuning_benchmark_tabulates_each_variants_own_file(planning, tmp_path):
+    """--report-only reads each variant's file, whose rows must be made with that variant's
+    settings, and plans nothing."""
+    from agents.policy import DYNAMIC
+
+    def rows(settings):
+        made = {**planning.made_with(DYNAMIC, 60.0, settings), "scene_sha": planning.scene_sha("map1")}
+        return [old_row(task=0, **made), old_row(task=1, **{**made, "success": False})]
+
+    flags = ("--report-only", "--tasks", "2", "--repeats", "1", "--results", str(tmp_path), "--out",
+             str(tmp_path / "B.md"))
+    tag = planning.checkpoint_id(DYNAMIC)[:8]
+    write_rows(tmp_path / f"bias0-{tag}.jsonl", rows({"goal_bias": 0.0}))
+    out = run_tune("--variants", "bias0", *flags)
+    assert out.returncode == 0, out.stderr
+    assert re.search(r"\| bias0 \| `\{\"goal_bias\": 0.0\}` \| 2 of 2 \| 50.0 % \|", out.stdout)
+    assert "tune_map1:begin" in (tmp_path / "B.md").read_text()
+    write_rows(tmp_path / f"bias0.2-{tag}.jsonl", rows({}))  # the defaults' rows under another variant
+    out = run_tune("--variants", "bias0.2", *flags)
+    assert out.returncode != 0 and "other settings" in out.stderr
