@@ -58,17 +58,18 @@ class ResultsError(ValueError):
 
 
 def checkpoint_id(checkpoint: str | Path | None) -> str:
-    """The first 16 hex digits of the checkpoint file's sha256 (None: the shipped static-stage
-    policy). By content, not name: a retrained file under the old name is another checkpoint."""
+    """The first 16 hex digits of the checkpoint file's sha256 (None: the planners' default,
+    ``agents.policy.PLANNERS_DEFAULT``). By content, not name: a retrained file under the old
+    name is another checkpoint."""
     return hashlib.sha256(checkpoint_path(checkpoint).read_bytes()).hexdigest()[:16]
 
 
 def checkpoint_path(checkpoint: str | Path | None) -> Path:
-    """The checkpoint's file (None: the shipped static-stage policy), with SB3's ``.zip`` added
+    """The checkpoint's file (None: the planners' default policy), with SB3's ``.zip`` added
     if the name lacks it, as SB3 adds it."""
-    from agents.policy import STATIC
+    from agents.policy import PLANNERS_DEFAULT
 
-    path = Path(STATIC if checkpoint is None else checkpoint)
+    path = Path(PLANNERS_DEFAULT if checkpoint is None else checkpoint)
     if not path.exists() and path.with_suffix(".zip").exists():  # SB3 adds .zip, so may the user not
         path = path.with_suffix(".zip")
     if not path.is_file():
@@ -77,8 +78,12 @@ def checkpoint_path(checkpoint: str | Path | None) -> Path:
 
 
 @functools.cache
-def _shipped_id() -> str:
-    return checkpoint_id(None)
+def _legacy_id() -> str:
+    """The checkpoint of the rows written before rows named theirs: the static-stage policy, the
+    planners' default then (whatever the default is now)."""
+    from agents.policy import STATIC
+
+    return checkpoint_id(STATIC)
 
 
 @functools.cache
@@ -144,7 +149,7 @@ def _load(path: Path) -> tuple[list[dict], int | None]:
             if not (isinstance(row, dict) and all(k in row for k in QUERY_KEYS)):
                 raise ResultsError(f"{path}, line {i + 1}: not a sweep row (a JSON object with "
                                    f"{', '.join(QUERY_KEYS)})")
-            row.setdefault("checkpoint", _shipped_id())
+            row.setdefault("checkpoint", _legacy_id())
             row.setdefault("time_limit", DEFAULT_TIME_LIMIT)
             row.setdefault("settings", {})
             if "scene_sha" not in row:

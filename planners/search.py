@@ -54,10 +54,10 @@ def policy_net(policy: PolicyLike = None) -> PolicyNet:
     if isinstance(policy, PolicyNet):
         return policy
     if policy is None or isinstance(policy, (str, Path)):
-        from agents.policy import STATIC, CheckpointError, load_policy
+        from agents.policy import PLANNERS_DEFAULT, CheckpointError, load_policy
 
         try:
-            return PolicyNet(load_policy(STATIC if policy is None else policy))
+            return PolicyNet(load_policy(PLANNERS_DEFAULT if policy is None else policy))
         except CheckpointError as exc:
             raise PlanningError(str(exc)) from exc
     from stable_baselines3.common.base_class import BaseAlgorithm
