@@ -13,11 +13,6 @@ import math
 import numpy as np
 import pymunk
 
-try:  # Chipmunk's own call, without pymunk's per-call Python wrapping: 2-3x faster lidar
-    from pymunk._chipmunk import ffi as _ffi, lib as _lib
-except ImportError:  # pragma: no cover - a pymunk without the cffi module
-    _ffi = _lib = None
-
 _ROBOT, _STATIC, _NPC = 0b001, 0b010, 0b100
 BORDER_THICKNESS = 5.0  # m, outside the map: deep enough that no step jumps across it
 
@@ -64,7 +59,6 @@ class World:
         self.robot_shape.filter = self._robot_filters[True]
         self.space.add(self.robot_body, self.robot_shape)
         self._ray_filter = pymunk.ShapeFilter(mask=_STATIC | _NPC)
-        self._ray_info = _ffi.new("cpSegmentQueryInfo *") if _ffi is not None else None
 
     @staticmethod
     def _box_shape(body: pymunk.Body, box: np.ndarray, shape_filter: pymunk.ShapeFilter) -> pymunk.Poly:
@@ -87,14 +81,9 @@ class World:
         self._place(self.robot_body, float(center[0]), float(center[1]), float(center[2]))
 
     def _place(self, body: pymunk.Body, x: float, y: float, theta: float) -> None:
-        if _lib is not None:  # the same three calls pymunk's setters make, minus their type checks
-            _lib.cpBodySetPosition(body._body, (x, y))
-            _lib.cpBodySetAngle(body._body, theta)
-            _lib.cpSpaceReindexShapesForBody(self.space._space, body._body)
-        else:  # pragma: no cover
-            body.position = (x, y)
-            body.angle = theta
-            self.space.reindex_shapes_for_body(body)
+        body.position = (x, y)
+        body.angle = theta
+        self.space.reindex_shapes_for_body(body)
 
     def robot_collides(self, npcs: bool = True) -> bool:
         """Whether the robot's body overlaps a box, the border or (if ``npcs``) an NPC car; exact."""
@@ -103,23 +92,15 @@ class World:
             self.robot_shape.filter = wanted
         return len(self.space.shape_query(self.robot_shape)) > 0
 
-    def lidar(self, origin: tuple[float, float], angles: np.ndarray, max_range: float,
-              fast: bool = True) -> np.ndarray:
+    def lidar(self, origin: tuple[float, float], angles: np.ndarray, max_range: float) -> np.ndarray:
         """Distance along each world-frame ray angle to the first obstacle, capped at ``max_range``.
 
         The robot's own body is not seen; a ray starting inside an obstacle reads 0.
-        ``fast=False`` goes through pymunk's public API (slower; the tests check both agree).
         """
         x, y = float(origin[0]), float(origin[1])
-        ends = list(zip((x + max_range * np.cos(angles)).tolist(), (y + max_range * np.sin(angles)).tolist()))
+        ends = zip((x + max_range * np.cos(angles)).tolist(), (y + max_range * np.sin(angles)).tolist())
         alphas = []
-        if fast and _lib is not None:
-            info, space, flt, null = self._ray_info, self.space._space, self._ray_filter, _ffi.NULL
-            for end in ends:
-                hit = _lib.cpSpaceSegmentQueryFirst(space, (x, y), end, 0.0, flt, info)
-                alphas.append(info.alpha if hit != null else 1.0)
-        else:
-            for end in ends:
-                hit = self.space.segment_query_first((x, y), end, 0.0, self._ray_filter)
-                alphas.append(hit.alpha if hit is not None else 1.0)
+        for end in ends:
+            hit = self.space.segment_query_first((x, y), end, 0.0, self._ray_filter)
+            alphas.append(hit.alpha if hit is not None else 1.0)
         return np.asarray(alphas) * max_range

@@ -88,8 +88,6 @@ def test_lidar_equals_shapely_ray_casts_in_random_scenes(rng):
             expected = _shapely_ranges(center, th, polys, 20.0)
             np.testing.assert_allclose(obs[:39] * 20.0, expected, atol=1e-4)  # float32 observation
             np.testing.assert_allclose(u.lidar_ranges(), expected, atol=1e-9)
-            np.testing.assert_allclose(u.world.lidar(center, u.lidar_angles(), 20.0, fast=False),
-                                       u.lidar_ranges(), atol=1e-12)
             if u.done:
                 break
 

@@ -414,7 +414,8 @@ def test_a_polygon_lot_is_planned_and_verified(tmp_path):
     scene = polygon_lot()
     assert any(len(p.parts) > 1 for p in scene.polygons)  # some are non-convex
     problem = planners.Problem.from_scene(scene, 1)
-    result = planners.plan(problem, "astar-cmp", time_limit=20)
+    # bounded by expansions, not wall time: a cold kernel compile on a loaded machine outlasted 20 s
+    result = planners.plan(problem, "astar-cmp", time_limit=None, max_samples=5000)
     assert result.success, result.message
     assert verify_trajectory(result.trajectory, problem).ok
     record = result.to_json(problem, tmp_path / "plan.json")
