@@ -1,4 +1,4 @@
-"""POLAMP-RRT's free settings re-tuned for a policy on Map1 only (Map2 and Map3 stay unseen).
+"""POLAMP-RRT's and POLAMP-A*'s free settings re-tuned for a policy on Map1 only (Map2 and Map3 stay unseen).
 
     python benchmarks/tune_map1.py [--variants default,cone_none] [--repeats 5]
         [--checkpoint agents/checkpoints/polamp_ppo_dynamic.zip]
@@ -6,8 +6,9 @@
 The paper fixes N_max, R_ext, D and N_nbs; what it leaves open, and what this project added for a
 forward-only steer, is tuned here: the goal cone (which nodes attempt the goal), the share of
 samples drawn in the goal's approach cone, how far an extension may turn, how tight its circle may
-be, and how near an intermediate state must get. Each variant is one ``--settings`` of the static
-sweep, on Map1's 20 tasks x ``--repeats`` seeds, with its own resumable results file
+be, and how near an intermediate state must get; A*'s goal cone and primitives (speed, horizon).
+Each variant is one ``--settings`` of the static sweep for one planner, on Map1's 20 tasks (x
+``--repeats`` seeds for RRT; A* is deterministic), with its own resumable results file
 (``benchmarks/results/tune_map1/<variant>-<checkpoint>.jsonl``); rerun the same command to continue.
 Prints SR (all tasks and the forward-feasible ones), samples and runtimes per variant and writes
 the table to BENCHMARKS.md.
@@ -25,16 +26,23 @@ from planners import PlanningError, Problem, env_config_for, plan, policy_net
 from planning import ResultsError, checkpoint_id, fmt, run_sweep, summarise
 from report import BENCHMARKS_MD, ROOT, machine_line, write_section
 
-# name -> RRT settings (beside the defaults); one lever changed per variant
+# name -> (planner, settings beside its defaults); one lever changed per variant, then combinations
 VARIANTS = {
-    "default": {},
-    "cone_none": {"goal_cone": None},                     # the paper: attempt from every node within D
-    "cone_wide": {"goal_cone": [math.pi / 3, 2.0]},
-    "bias0": {"goal_bias": 0.0},
-    "bias0.2": {"goal_bias": 0.2},
-    "margin1.2": {"turn_margin": 1.2},
-    "bearing45": {"max_bearing": math.pi / 4},
-    "node_tol0.5": {"node_tolerance": [0.5, math.radians(10)]},
+    "default": ("rrt", {}),
+    "cone_none": ("rrt", {"goal_cone": None}),            # the paper: attempt from every node within D
+    "cone_wide": ("rrt", {"goal_cone": [math.pi / 3, 2.0]}),
+    "bias0": ("rrt", {"goal_bias": 0.0}),
+    "bias0.2": ("rrt", {"goal_bias": 0.2}),
+    "margin1.2": ("rrt", {"turn_margin": 1.2}),
+    "bearing45": ("rrt", {"max_bearing": math.pi / 4}),
+    "node_tol0.5": ("rrt", {"node_tolerance": [0.5, math.radians(10)]}),
+    # the paper's Alg. 1 as written: uniform samples, the goal attempted from every node within D
+    "paper": ("rrt", {"goal_cone": None, "goal_bias": 0.0}),
+    "astar": ("astar", {}),
+    "astar-cone_none": ("astar", {"goal_cone": None}),
+    "astar-speed3": ("astar", {"speed": 3.0}),
+    "astar-horizon2": ("astar", {"horizon": 2.0}),
+    "astar-horizon4": ("astar", {"horizon": 4.0}),
 }
 SCENE = "map1"
 
@@ -59,39 +67,44 @@ def main() -> None:
         parser.error(f"--variants: unknown {', '.join(unknown) or '(none given)'}; choose from {', '.join(VARIANTS)}")
     feasibility = ROOT / "benchmarks" / "results" / "forward_feasibility.json"
     feasible = json.loads(feasibility.read_text()) if feasibility.exists() else {}
-    queries = [{"planner": "rrt", "scene": SCENE, "task": t, "seed": s}
-               for t in range(args.tasks) for s in range(args.repeats)]
     try:
         tag = checkpoint_id(args.checkpoint)[:8]
     except ResultsError as exc:
         raise SystemExit(f"tune_map1.py: {exc}") from None
     if not args.report_only:  # compile the kernels now, so that no variant's first query pays for it
         net = policy_net(args.checkpoint)
-        plan(Problem.from_scene(SCENE, 0, config=env_config_for(net)), "rrt", net, max_samples=20)
-    lines = ["| variant | settings | queries | SR | SR on forward-feasible tasks | samples | runtime, s | "
-             "median runtime, s |", "|---|---|---:|---:|---:|---:|---:|---:|"]
+        problem = Problem.from_scene(SCENE, 0, config=env_config_for(net))
+        for planner in sorted({VARIANTS[name][0] for name in names}):
+            plan(problem, planner, net, max_samples=20)
+    lines = ["| variant | planner | settings | queries | SR | SR on forward-feasible tasks | samples | runtime, s | "
+             "median runtime, s |", "|---|---|---|---:|---:|---:|---:|---:|---:|"]
     for name in names:
+        planner, settings = VARIANTS[name]
+        queries = [{"planner": planner, "scene": SCENE, "task": t, "seed": s}
+                   for t in range(args.tasks) for s in range(args.repeats if planner == "rrt" else 1)]
         results = args.results / f"{name}-{tag}.jsonl"
         try:
             rows = run_sweep(queries, results, args.checkpoint, args.time_limit, run=not args.report_only,
-                             settings=VARIANTS[name])
+                             settings=settings)
         except (ResultsError, PlanningError) as exc:
             raise SystemExit(f"tune_map1.py: {exc}") from None
         s = summarise(rows)
         ok = summarise([r for r in rows if feasible.get(f"{SCENE}/{r['task']}", {}).get("feasible")])
-        shown = json.dumps(VARIANTS[name]) if VARIANTS[name] else "(defaults)"
-        lines.append(f"| {name} | `{shown}` | {s['queries']} of {len(queries)} | {fmt(s['sr'], '.1f')} % | "
+        shown = f"`{json.dumps(settings)}`" if settings else "(defaults)"
+        label = {"rrt": "POLAMP-RRT", "astar": "POLAMP-A*"}[planner]
+        lines.append(f"| {name} | {label} | {shown} | {s['queries']} of {len(queries)} | {fmt(s['sr'], '.1f')} % | "
                      f"{fmt(ok['sr'], '.1f')} % of {ok['queries']} | {fmt(s['samples'], '.0f')} | "
                      f"{fmt(s['runtime'], '.2f')} | {fmt(s['median_runtime'], '.2f')} |")
         print(lines[-1], flush=True)
     table = "\n".join(lines)
     print(table)
     write_section(args.out, "tune_map1", (
-        f"## POLAMP-RRT's settings tuned on Map1 (`python benchmarks/tune_map1.py --checkpoint {args.checkpoint} "
-        f"--repeats {args.repeats}`)\n\n"
-        f"Map1's {args.tasks} tasks x {args.repeats} seeds per variant, policy `{args.checkpoint}`, time limit "
-        f"{args.time_limit:g} s; each variant changes one setting of the defaults (`planners.rrt.RRTSettings`); "
-        f"N_max, R_ext, D and N_nbs stay the paper's. Map2 and Map3 are not used for tuning. {machine_line()}.\n\n"
+        f"## The POLAMP planners' settings tuned on Map1 (`python benchmarks/tune_map1.py --checkpoint "
+        f"{args.checkpoint} --repeats {args.repeats}`)\n\n"
+        f"Map1's {args.tasks} tasks per variant (x {args.repeats} seeds for RRT, A* once), policy "
+        f"`{args.checkpoint}`, time limit {args.time_limit:g} s; each variant changes settings of the planner's "
+        f"defaults (`planners.rrt.RRTSettings`, `planners.astar.AStarSettings`); N_max, R_ext, D and N_nbs stay the "
+        f"paper's. Map2 and Map3 are not used for tuning. {machine_line()}.\n\n"
         f"{table}\n"))
 
 

@@ -189,7 +189,7 @@ def test_the_tuning_benchmark_tabulates_each_variants_own_file(planning, tmp_pat
     write_rows(tmp_path / f"bias0-{tag}.jsonl", rows({"goal_bias": 0.0}))
     out = run_tune("--variants", "bias0", *flags)
     assert out.returncode == 0, out.stderr
-    assert re.search(r"\| bias0 \| `\{\"goal_bias\": 0.0\}` \| 2 of 2 \| 50.0 % \|", out.stdout)
+    assert re.search(r"\| bias0 \| POLAMP-RRT \| `\{\"goal_bias\": 0.0\}` \| 2 of 2 \| 50.0 % \|", out.stdout)
     assert "tune_map1:begin" in (tmp_path / "B.md").read_text()
     write_rows(tmp_path / f"bias0.2-{tag}.jsonl", rows({}))  # the defaults' rows under another variant
     out = run_tune("--variants", "bias0.2", *flags)
