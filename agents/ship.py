@@ -54,6 +54,9 @@ def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED
         "timesteps": timesteps,  # of the copied file, in its run
         "init_steps": init_steps,  # behind the checkpoint its run began from
         "lineage_timesteps": init_steps + timesteps,
+        # the file the run began from, by content (its name may hold another file by now)
+        "init_from": state["settings"].get("init_from"),
+        "init_sha256": state.get("init_sha256"),
         "stages_completed": state["stages"],
         "history": state["history"],
         "validation_of_this_file": json.loads(result.to_json()),

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
 import json
 import math
 import time
@@ -287,6 +288,12 @@ def run_init_steps(state: dict) -> int | None:
     return state["init_steps"]
 
 
+def file_sha256(path: str | Path) -> str:
+    """The sha256 of a file: which checkpoint a run began from, even after a file of that name
+    is replaced (a shipped policy retrained under its old name)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def tolerance_schedule(orientation: bool = True) -> list[tuple[float, float]]:
     """The tolerance steps (m, rad); without orientation each step takes any heading (pi)."""
     return [(d, h if orientation else math.pi) for d, h in TOLERANCES]
@@ -453,7 +460,8 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
                 model = new_model(venv, settings, run / "tb")
                 stamp_env_config(model, policy_env(names, settings))
                 if settings.init_from:
-                    log(f"initialised from {settings.init_from}")
+                    state["init_sha256"] = file_sha256(settings.init_from)
+                    log(f"initialised from {settings.init_from} (sha256 {state['init_sha256'][:16]})")
         else:
             model.set_env(venv)
         rate = settings.final_learning_rate if state["tolerance"] == len(tolerances) - 1 else settings.learning_rate

@@ -197,7 +197,10 @@ def test_a_run_continued_from_a_copied_latest_counts_its_lineage_steps(tmp_path)
                                                     "init_from": str(tmp_path / "copies" / "a.zip")}),
                    log=lambda *a: None)
     assert second["init_steps"] == 1024 and second["timesteps"] == 512
+    a_sha = __import__("hashlib").sha256((tmp_path / "copies" / "a.zip").read_bytes()).hexdigest()
+    assert second["init_sha256"] == a_sha  # which file, even after another is copied under its name
     record = ship(tmp_path / "b", "empty", command="test", out=tmp_path / "copies" / "b.zip", latest=True)
+    assert record["init_sha256"] == a_sha and record["init_from"] == str(tmp_path / "copies" / "a.zip")
     assert record["lineage_timesteps"] == 1536 and checkpoint_steps(tmp_path / "copies" / "b.zip") == 1536
     (tmp_path / "bare").mkdir()
     load_policy(tmp_path / "copies" / "b.zip").save(tmp_path / "bare" / "c.zip")
@@ -207,7 +210,7 @@ def test_a_run_continued_from_a_copied_latest_counts_its_lineage_steps(tmp_path)
 def test_shipped_dynamic_checkpoint_records_its_lidar_and_waits_for_cars():
     """The campaign's shipped policy observes the predictive lidar, which its file records (so
     planners build it unasked), and does well on 60 one-NPC validation tasks at the paper's
-    tolerance: it shipped at 62.5 % on all 240 (the static-stage policy: 23.8 %)."""
+    tolerance: it shipped at 65.0 % on all 240 (the static-stage policy: 23.8 %)."""
     from agents.policy import DYNAMIC, trained_env_config
     from planners import env_config_for, policy_net
 
@@ -216,4 +219,4 @@ def test_shipped_dynamic_checkpoint_records_its_lidar_and_waits_for_cars():
     assert env_config_for(policy_net(DYNAMIC)) == predict
     model = load_policy(DYNAMIC, *env_config.spaces(env_config.resolve(env_config.default_config(), predict)))
     result = evaluate(sb3_policy(model), [f"fragment{k}-dyn-val" for k in range(3)], predict)
-    assert result.success_rate >= 0.55, result  # measured: 68.3 %
+    assert result.success_rate >= 0.55, result  # measured: 66.7 %
