@@ -26,23 +26,28 @@ from planners import PlanningError, Problem, env_config_for, plan, policy_net
 from planning import ResultsError, checkpoint_id, fmt, run_sweep, summarise
 from report import BENCHMARKS_MD, ROOT, machine_line, write_section
 
-# name -> (planner, settings beside its defaults); one lever changed per variant, then combinations
+# What the tuning started from: POLAMP-RRT's defaults until it (the static-stage policy's), which
+# every variant states in full, so that its rows keep their meaning when a default changes
+FORMER = {"goal_cone": [math.pi / 4, math.pi / 2], "goal_bias": 0.1}
+CONE = {"goal_cone": [math.pi / 4, math.pi / 2]}  # POLAMP-A*'s (unchanged)
+# name -> (planner, settings); one lever changed per variant, then the paper's combination
 VARIANTS = {
-    "default": ("rrt", {}),
-    "cone_none": ("rrt", {"goal_cone": None}),            # the paper: attempt from every node within D
-    "cone_wide": ("rrt", {"goal_cone": [math.pi / 3, 2.0]}),
-    "bias0": ("rrt", {"goal_bias": 0.0}),
-    "bias0.2": ("rrt", {"goal_bias": 0.2}),
-    "margin1.2": ("rrt", {"turn_margin": 1.2}),
-    "bearing45": ("rrt", {"max_bearing": math.pi / 4}),
-    "node_tol0.5": ("rrt", {"node_tolerance": [0.5, math.radians(10)]}),
+    "former": ("rrt", FORMER),
+    "cone_none": ("rrt", {**FORMER, "goal_cone": None}),   # the paper: attempt from every node within D
+    "cone_wide": ("rrt", {**FORMER, "goal_cone": [math.pi / 3, 2.0]}),
+    "bias0": ("rrt", {**FORMER, "goal_bias": 0.0}),
+    "bias0.2": ("rrt", {**FORMER, "goal_bias": 0.2}),
+    "margin1.2": ("rrt", {**FORMER, "turn_margin": 1.2}),
+    "bearing45": ("rrt", {**FORMER, "max_bearing": math.pi / 4}),
+    "node_tol0.5": ("rrt", {**FORMER, "node_tolerance": [0.5, math.radians(10)]}),
     # the paper's Alg. 1 as written: uniform samples, the goal attempted from every node within D
+    # (POLAMP-RRT's defaults since)
     "paper": ("rrt", {"goal_cone": None, "goal_bias": 0.0}),
-    "astar": ("astar", {}),
+    "astar": ("astar", CONE),
     "astar-cone_none": ("astar", {"goal_cone": None}),
-    "astar-speed3": ("astar", {"speed": 3.0}),
-    "astar-horizon2": ("astar", {"horizon": 2.0}),
-    "astar-horizon4": ("astar", {"horizon": 4.0}),
+    "astar-speed3": ("astar", {**CONE, "speed": 3.0}),
+    "astar-horizon2": ("astar", {**CONE, "horizon": 2.0}),
+    "astar-horizon4": ("astar", {**CONE, "horizon": 4.0}),
 }
 SCENE = "map1"
 
@@ -102,9 +107,10 @@ def main() -> None:
         f"## The POLAMP planners' settings tuned on Map1 (`python benchmarks/tune_map1.py --checkpoint "
         f"{args.checkpoint} --repeats {args.repeats}`)\n\n"
         f"Map1's {args.tasks} tasks per variant (x {args.repeats} seeds for RRT, A* once), policy "
-        f"`{args.checkpoint}`, time limit {args.time_limit:g} s; each variant changes settings of the planner's "
-        f"defaults (`planners.rrt.RRTSettings`, `planners.astar.AStarSettings`); N_max, R_ext, D and N_nbs stay the "
-        f"paper's. Map2 and Map3 are not used for tuning. {machine_line()}.\n\n"
+        f"`{args.checkpoint}` (sha256 {checkpoint_id(args.checkpoint)}), time limit {args.time_limit:g} s. "
+        f"Each variant states the settings it tunes in full (`former`: POLAMP-RRT's defaults before this "
+        f"tuning, `planners.rrt.RRTSettings`; A*'s, `planners.astar.AStarSettings`, are unchanged); N_max, "
+        f"R_ext, D and N_nbs stay the paper's. Map2 and Map3 are not used for tuning. {machine_line()}.\n\n"
         f"{table}\n"))
 
 

@@ -12,8 +12,8 @@ heading + twice the bearing), the bearing clipped to ``max_bearing`` and the cir
 than ``turn_margin`` times the least turning radius; a circle through a box is not steered.
 Measured on open ground, the static-stage policy reaches such 10 m targets in 99-100 % of
 tries, against 16-82 % for a heading drawn near the bearing. With probability ``goal_bias``
-the sample lies in the goal's approach cone (behind the goal, facing it), which grows states
-from which the goal attempt can succeed.
+(0 by default, as in the paper) the sample lies in the goal's approach cone (behind the goal,
+facing it), which grows states from which the goal attempt can succeed.
 """
 
 from __future__ import annotations
@@ -34,7 +34,12 @@ class RRTSettings(SearchSettings):
     max_samples: int = 1500       # N_max
     n_neighbors: int = 5          # N_nbs
     extend_radius: float = 10.0   # R_ext, m
-    goal_bias: float = 0.1        # share of samples drawn in the goal's approach cone
+    # the paper's Alg. 1: uniform samples, and the goal attempted from every tree state within D.
+    # Re-tuned on Map1 for the moving-car policy (benchmarks/tune_map1.py, 20 tasks x 5 seeds): 86 %
+    # against 80 % with the goal cone (pi/4, pi/2) and a goal bias of 0.1, which the static-stage
+    # policy needed (it missed goals attempted from the side)
+    goal_cone: tuple[float, float] | None = None
+    goal_bias: float = 0.0        # share of samples drawn in the goal's approach cone
     max_bearing: float = math.pi / 3   # an extension turns at most this far towards the sample
     heading_weight: float = 4.33  # m per rad of turning in the nearest metric (the least turning radius)
     # the circle to a target must be this many times the least turning radius: steering

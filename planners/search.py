@@ -236,7 +236,8 @@ class SearchSettings:
     # heading is within goal_cone[1] of the goal's, where the static-stage policy reaches 15-95 %
     # of 15-30 m goals on open ground (None: from every state within D, as the paper says, at
     # the cost of many failed 30 s rollouts). On tasks 0-9 of Map1-3 (RRT, seed 0) the cone
-    # (pi/4, 1.2) solved 19 of 30, this one and (pi/3, 2.0) 20 of 30
+    # (pi/4, 1.2) solved 19 of 30, this one and (pi/3, 2.0) 20 of 30. POLAMP-A* keeps it (on Map1 with
+    # the moving-car policy it solves as many without, 2.5x slower); POLAMP-RRT's default is None
     goal_cone: tuple[float, float] | None = (math.pi / 4, math.pi / 2)
     # > 0, and only among moving cars (not in the paper, whose policy brakes by itself): the
     # planner may stop and stand this many seconds. Every goal attempt (and every RRT

@@ -4,6 +4,7 @@ how rows of other settings and torn lines are met, and that the committed files 
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 
@@ -170,7 +171,7 @@ def run_tune(*flags: str):
 
 
 def test_the_tuning_benchmark_names_an_unknown_variant():
-    out = run_tune("--variants", "default,wider_goal", "--report-only")
+    out = run_tune("--variants", "former,wider_goal", "--report-only")
     assert out.returncode != 0 and "unknown wider_goal" in out.stderr
 
 
@@ -186,11 +187,13 @@ def test_the_tuning_benchmark_tabulates_each_variants_own_file(planning, tmp_pat
     flags = ("--report-only", "--tasks", "2", "--repeats", "1", "--results", str(tmp_path), "--out",
              str(tmp_path / "B.md"))
     tag = planning.checkpoint_id(DYNAMIC)[:8]
-    write_rows(tmp_path / f"bias0-{tag}.jsonl", rows({"goal_bias": 0.0}))
+    # a variant states the tuned settings in full (the former defaults' cone, its own goal bias)
+    write_rows(tmp_path / f"bias0-{tag}.jsonl", rows({"goal_cone": [math.pi / 4, math.pi / 2], "goal_bias": 0.0}))
     out = run_tune("--variants", "bias0", *flags)
     assert out.returncode == 0, out.stderr
-    assert re.search(r"\| bias0 \| POLAMP-RRT \| `\{\"goal_bias\": 0.0\}` \| 2 of 2 \| 50.0 % \|", out.stdout)
+    assert re.search(r"\| bias0 \| POLAMP-RRT \| `\{\"goal_cone\": \[0.785\d+, 1.570\d+\], \"goal_bias\": 0.0\}` "
+                     r"\| 2 of 2 \| 50.0 % \|", out.stdout)
     assert "tune_map1:begin" in (tmp_path / "B.md").read_text()
-    write_rows(tmp_path / f"bias0.2-{tag}.jsonl", rows({}))  # the defaults' rows under another variant
+    write_rows(tmp_path / f"bias0.2-{tag}.jsonl", rows({}))  # rows of other settings under this variant
     out = run_tune("--variants", "bias0.2", *flags)
     assert out.returncode != 0 and "other settings" in out.stderr
