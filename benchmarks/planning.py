@@ -11,7 +11,10 @@ file and suggests a --results path of its own). Rows written before these fields
 were made with the defaults (the shipped static-stage checkpoint, 60 s, no settings, the
 scene files of before the rows named theirs: ``LEGACY_SCENE_SHA``) and are read as such. A
 results file whose rows were made on another version of a scene than the shipped one is
-refused, like one of another checkpoint.
+refused, like one of another checkpoint. Since 2026-12-20 a row also records its planner's
+settings in full (``planner_sha``: its defaults in the code with the given settings over them),
+so that a default changed in the code makes the rows of before another setting's; rows without
+it are read as made with today's defaults.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import statistics
 import sys
 import tempfile
 from collections.abc import Iterator
-from dataclasses import fields
+from dataclasses import asdict, fields
 from pathlib import Path
 
 from tqdm.auto import tqdm
@@ -47,6 +50,8 @@ from report import BENCHMARKS_MD, ROOT
 
 DEFAULT_TIME_LIMIT = 60.0
 QUERY_KEYS = ("planner", "scene", "task", "seed")
+# a planner's settings that are the query's or the sweep's, not the planner's (in the key already)
+RUN_FIELDS = ("seed", "time_limit", "progress")
 # the scene files rows were made on before rows recorded theirs: the dynamic maps' NPC scripts
 # then ended at 60 s (they drive to 150 s since); every other shipped scene file is unchanged
 LEGACY_SCENE_SHA = {"map2-dyn": "2ee4290aecf11927", "map3-dyn": "85ca272e0e52b61d"}
@@ -107,12 +112,20 @@ def made_with(checkpoint: str | Path | None, time_limit: float, settings: dict |
             "settings": dict(sorted((settings or {}).items()))}
 
 
+def planner_sha(planner: str, settings: dict) -> str:
+    """The first 16 hex digits of the sha256 of ``planner``'s settings in full as a sweep makes
+    them (its defaults in the code, ``settings`` over them), less the query's seed and the
+    sweep's time limit: a row made before a default changed is another setting's row."""
+    full = {k: v for k, v in asdict(settings_for(planner, **settings)).items() if k not in RUN_FIELDS}
+    return hashlib.sha256(json.dumps(full, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
 def _made(row: dict) -> tuple:
     return row["checkpoint"], row["time_limit"], json.dumps(row["settings"], sort_keys=True)
 
 
 def _key(row: dict) -> tuple:
-    return tuple(row[k] for k in QUERY_KEYS) + (row["scene_sha"],) + _made(row)
+    return tuple(row[k] for k in QUERY_KEYS) + (row["scene_sha"], row.get("planner_sha")) + _made(row)
 
 
 def _describe(row: dict) -> str:
@@ -173,8 +186,12 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
         raise PlanningError("the sweep sets seed and time_limit itself; leave them out of the planner settings")
     given = _settings_per_planner(sorted({q["planner"] for q in queries}), settings, time_limit)
     made = made_with(checkpoint, time_limit, settings)
-    queries = [{**q, "scene_sha": scene_sha(q["scene"])} for q in queries]
+    full = {p: planner_sha(p, given[p]) for p in given}
+    queries = [{**q, "scene_sha": scene_sha(q["scene"]), "planner_sha": full[q["planner"]]} for q in queries]
     rows, torn = _load(results)
+    for r in rows:  # a row of before rows recorded it: made with today's defaults
+        if r.get("planner_sha") is None and r["planner"] in full:
+            r["planner_sha"] = full[r["planner"]]
     stale = [r for r in rows if r["scene_sha"] != scene_sha(r["scene"])]
     if stale:
         raise ResultsError(
@@ -182,6 +199,14 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
             f"{', '.join(sorted({r['scene'] for r in stale})[:3])} (scene file sha256 {stale[0]['scene_sha']}, "
             f"shipped now: {scene_sha(stale[0]['scene'])}). One results file holds one version's rows: give this "
             f"run its own file (--results), or delete {results} to redo it.")
+    changed = [r for r in rows if r["planner"] in full and r["planner_sha"] != full[r["planner"]]]
+    if changed:
+        raise ResultsError(
+            f"{results} holds {len(changed)} row{'s' if len(changed) > 1 else ''} of "
+            f"{', '.join(sorted({r['planner'] for r in changed}))} made with other settings of the planner in full "
+            f"(planner_sha {changed[0]['planner_sha']}, now {full[changed[0]['planner']]}): a default in the code "
+            f"changed since they were made. One results file holds one setting's rows: give this run its own file "
+            f"(--results), or delete {results} to redo it.")
     others = [r for r in rows if _made(r) != _made(made)]
     if others:
         own = results.with_name(f"{results.stem}-{made['checkpoint'][:8]}-t{time_limit:g}{results.suffix}")
@@ -363,4 +388,4 @@ def fmt(value, spec: str) -> str:
 
 
 __all__ = ["run_sweep", "plan_query", "read_rows", "sweep", "sweep_parser", "command_flags", "summarise", "fmt",
-           "checkpoint_id", "checkpoint_path", "made_with", "ResultsError"]
+           "checkpoint_id", "checkpoint_path", "made_with", "planner_sha", "ResultsError"]

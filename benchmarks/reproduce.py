@@ -34,7 +34,7 @@ import ddpg_table
 import dynamic_maps
 import paper
 import static_maps
-from planning import DEFAULT_TIME_LIMIT, ResultsError, checkpoint_id, read_rows, scene_sha
+from planning import DEFAULT_TIME_LIMIT, ResultsError, checkpoint_id, planner_sha, read_rows, scene_sha
 from report import BENCHMARKS_MD, ROOT, shown, write_section
 
 BENCHMARKS = Path(__file__).resolve().parent
@@ -124,6 +124,10 @@ def check(sweep: Sweep, path: Path) -> list[str]:
     if stale:
         problems.append(f"rows made on another version of {', '.join(stale[:3])}{' ...' if len(stale) > 3 else ''} "
                         "than the shipped scene files (delete the file to redo it)")
+    changed = sorted({r["planner"] for r in rows if r["planner"] in sweep.planners
+                      and r.get("planner_sha") not in (None, planner_sha(r["planner"], {}))})
+    if changed:
+        problems.append(f"rows of {', '.join(changed)} made with other defaults of the planner than the code's now")
     strangers = sorted({r["planner"] for r in rows} - set(sweep.planners))
     if strangers:
         problems.append(f"rows of planners {', '.join(strangers)} (this sweep: {', '.join(sweep.planners)})")

@@ -116,6 +116,33 @@ def test_the_resume_key_holds_what_made_the_row(planning, tmp_path, monkeypatch)
         planning.run_sweep([QUERY, {**QUERY, "planner": "astar"}], results, None, 60.0, settings={"neighbours": 4})
 
 
+def test_rows_made_before_a_default_changed_are_refused(planning, tmp_path, monkeypatch):
+    """A row records its planner's settings in full: when a default changes in the code, the rows
+    of before are another setting's (refused, not silently mixed with the new ones); a row from
+    before rows recorded it is read as made with today's defaults."""
+    from planners import rrt
+
+    monkeypatch.setattr(planning, "plan", lambda problem, planner, policy, **settings: fake_result())
+    results = tmp_path / "r.jsonl"
+    (row,) = planning.run_sweep([QUERY], results, None, 60.0)
+    assert row["planner_sha"] == planning.planner_sha("rrt", {}) != planning.planner_sha("rrt", {"goal_bias": 0.3})
+    monkeypatch.setattr(rrt.RRTSettings, "__init__", _with_default(rrt.RRTSettings.__init__, goal_bias=0.3))
+    with pytest.raises(planning.ResultsError, match="a default in the code changed"):
+        planning.run_sweep([QUERY], results, None, 60.0)
+    monkeypatch.undo()
+    legacy = {k: v for k, v in row.items() if k != "planner_sha"}
+    write_rows(results, [legacy])
+    monkeypatch.setattr(planning, "plan", lambda *a, **k: pytest.fail("a done query was planned again"))
+    assert planning.run_sweep([QUERY], results, None, 60.0)[0]["runtime_s"] == row["runtime_s"]
+
+
+def _with_default(init, **defaults):
+    """``init`` with other defaults for the fields named (as a changed default in the code)."""
+    def changed(self, *args, **kwargs):
+        init(self, *args, **{**defaults, **kwargs})
+    return changed
+
+
 def test_a_setting_goes_to_the_planners_that_have_it(planning, tmp_path, monkeypatch):
     """n_neighbors is RRT's: the A* queries of the same sweep plan without it."""
     calls = []
