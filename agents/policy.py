@@ -38,14 +38,14 @@ from polamp_env.config import policy_config
 
 CHECKPOINTS = Path(__file__).parent / "checkpoints"
 SHIPPED = CHECKPOINTS / "polamp_ppo.zip"  # the empty stage (96 % at 0.3 m): the steer in open space
-# the static stage (90 % on the static fragments): the planners' default, since maps have boxes
+# the static stage (90 % on the static fragments): the planners' default until 2026-12-20
 STATIC = CHECKPOINTS / "polamp_ppo_static.zip"
 # the moving-car campaign's best (predictive lidar, trained at 0.3 m among one to eleven cars and the
-# planners' queries): pass it as the planners' policy
+# planners' queries); it lifted POLAMP-RRT on Map1-3 from 57-69 % to 81-84 %
 DYNAMIC = CHECKPOINTS / "polamp_ppo_dynamic.zip"
 # the policy the planners and the sweeps use when given none; it changes only with the committed
 # sweeps rerun for it (their rows record their checkpoint's sha256)
-PLANNERS_DEFAULT = STATIC
+PLANNERS_DEFAULT = DYNAMIC
 OPTIMIZER_ENTRY = "policy.optimizer.pth"  # the member of a PPO zip that holds the optimiser's state
 OPTIMIZER_SUFFIX = ".optimizer.pth"  # every optimiser member: PPO's, DDPG's actor.* and critic.*
 ALGORITHMS = {"ppo": PPO, "ddpg": DDPG}

@@ -8,7 +8,7 @@ file's sha256); they are part of the resume key. One results
 file holds the rows of one such setting: a rerun with another checkpoint or time limit is
 refused, rather than printing the old rows under the new command's header (it names the
 file and suggests a --results path of its own). Rows written before these fields existed
-were made with the defaults (the shipped static-stage checkpoint, 60 s, no settings, the
+were made with the defaults of their day (the static-stage checkpoint, 60 s, no settings, the
 scene files of before the rows named theirs: ``LEGACY_SCENE_SHA``) and are read as such. A
 results file whose rows were made on another version of a scene than the shipped one is
 refused, like one of another checkpoint. Since 2026-12-20 a row also records its planner's
@@ -325,7 +325,7 @@ def sweep_parser(doc: str, results: str, repeats: int, tasks: int) -> argparse.A
     parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=repeats, help="RRT seeds per task (A* runs once)")
     parser.add_argument("--tasks", type=int, default=tasks)
-    parser.add_argument("--checkpoint", default=None, help="SB3 .zip (default: the shipped static-stage policy)")
+    parser.add_argument("--checkpoint", default=None, help="SB3 .zip (default: the shipped moving-car policy)")
     parser.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT)
     parser.add_argument("--settings", type=json.loads, default={},
                         help='planner settings as JSON, e.g. {"n_neighbors": 3} (see planners.plan)')

@@ -111,8 +111,8 @@ def plan(problem: Problem, planner: str = "rrt", policy: PolicyLike = None, stee
     """Plan ``problem`` with the named planner (a key of ``PLANNERS``).
 
     ``policy`` is a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the shipped
-    static-stage policy; "rl-rrt" needs a DDPG one and has no default); or pass ``steer``, a
-    ready object with RLSteer's interface, instead
+    moving-car policy, ``agents.policy.PLANNERS_DEFAULT``; "rl-rrt" needs a DDPG one and has no
+    default); or pass ``steer``, a ready object with RLSteer's interface, instead
     ("astar-cmp" ignores the policy and refuses a steer; "rrt-es" and "rrt-dwa" refuse both: see
     ``uses_policy``).
     ``settings`` are the planner's settings fields (RRTSettings, AStarSettings, CMPSettings,

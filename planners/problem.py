@@ -26,6 +26,11 @@ class PlanningError(ValueError):
     """A query no planner can take: a start or goal in collision or off the map, a bad option."""
 
 
+# the env options that only say what a policy observes (not the car or the task): a problem takes a
+# policy's own (Problem.for_policy)
+OBSERVATION_KEYS = ("lidar", "nearest_cars")
+
+
 @dataclass
 class Problem:
     """``start`` and ``goal`` are rear-axle states (x, y, theta, v, gamma) on ``scene``'s map."""
@@ -91,6 +96,32 @@ class Problem:
             raise PlanningError(f"scene {scene.name!r} has tasks 0..{len(scene.tasks) - 1}, not {task}")
         t: Task = scene.tasks[task]
         return cls(scene, t.start, t.goal, t.npcs if npcs else (), **kwargs)
+
+    def for_policy(self, policy_config: dict) -> Problem:
+        """This problem as a policy trained with the env options ``policy_config`` observes it
+        (``planners.env_config_for``): the same scene, start, goal and cars, with the policy's
+        observation options (``OBSERVATION_KEYS``: its lidar channels, the nearest cars) over this
+        problem's own, so that ``plan(Problem.from_scene(...), "rrt")`` works with any policy. The
+        car itself (its gear, limits) is the task's, not the policy's: a mismatch there is left to
+        RL-Steer, which refuses it. The problem itself where nothing changes; a PlanningError
+        where this problem's own config sets an observation option otherwise."""
+        own = dict(self.config or {})
+        policy_config = {k: v for k, v in policy_config.items() if k in OBSERVATION_KEYS}
+        try:
+            theirs = env_config.resolve(env_config.default_config(), dict(policy_config))
+        except ConfigError as exc:
+            raise PlanningError(f"the policy's env config {policy_config} is unusable: {exc}") from exc
+        changed = [k for k in policy_config if theirs[k] != self.env_config[k]]
+        clash = [k for k in changed if k in own]
+        if clash:
+            raise PlanningError(f"the problem's config sets {', '.join(clash)} to "
+                                f"{', '.join(repr(own[k]) for k in clash)}, the policy was trained with "
+                                f"{', '.join(repr(policy_config[k]) for k in clash)}: build the problem with "
+                                "config=planners.env_config_for(policy), or leave those keys out")
+        if not changed:
+            return self
+        return Problem(self.scene, self.start, self.goal, self.npcs, self.horizon,
+                       {**own, **{k: policy_config[k] for k in changed}})
 
     @property
     def size(self) -> tuple[float, float]:

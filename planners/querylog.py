@@ -54,7 +54,7 @@ class QueryLog:
     def for_problem(cls, problem: Problem, policy: PolicyLike = None, tolerance=(0.5, math.pi / 18),
                     max_steps: int | None = None) -> QueryLog:
         """A logged RLSteer on ``problem``, built as a search builds its own (``policy`` as the
-        planners take it; None for the shipped static-stage policy; ``tolerance`` and
+        planners take it; None for the planners' default policy; ``tolerance`` and
         ``max_steps`` the settings' goal tolerance and steer_steps)."""
         return cls(RLSteer(policy_net(policy), problem, tolerance, max_steps), problem.goal)
 

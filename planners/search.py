@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
 
 # what a planner takes as its policy: a PolicyNet, an SB3 PPO (RL-RRT: DDPG) model, a checkpoint
-# path, or None for the shipped static-stage policy
+# path, or None for the planners' default (agents.policy.PLANNERS_DEFAULT, the moving-car policy)
 PolicyLike = Union[PolicyNet, "BaseAlgorithm", str, Path, None]
 
 
@@ -48,8 +48,9 @@ class Steer(Protocol):
 
 
 def policy_net(policy: PolicyLike = None) -> PolicyNet:
-    """A PolicyNet from a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the shipped
-    static-stage policy: the empty-stage one drives through boxes, 0/12 map tasks solved).
+    """A PolicyNet from a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the planners'
+    default, ``agents.policy.PLANNERS_DEFAULT``: the moving-car policy; the empty-stage one
+    drives through boxes, 0/12 map tasks solved).
     Anything else is refused here, by kind, rather than failing deep inside PolicyNet."""
     if isinstance(policy, PolicyNet):
         return policy
@@ -64,8 +65,8 @@ def policy_net(policy: PolicyLike = None) -> PolicyNet:
 
     if isinstance(policy, BaseAlgorithm):
         return PolicyNet(policy)
-    raise PlanningError("policy must be a PolicyNet, an SB3 PPO model, a checkpoint path or None (the shipped "
-                        f"static-stage policy), got {type(policy).__name__} {_short(policy)}")
+    raise PlanningError("policy must be a PolicyNet, an SB3 PPO model, a checkpoint path or None (the planners' "
+                        f"default policy), got {type(policy).__name__} {_short(policy)}")
 
 
 def check_algo(planner: str, wanted: str, net: PolicyNet) -> None:
@@ -285,8 +286,8 @@ class Search(ABC):
 
     The search steers with ``steer`` when given (anything with RLSteer's interface: a steer
     shared between queries, a recording or stub one in tests), else with an RLSteer it builds
-    from ``policy`` (a PolicyNet, an SB3 PPO model, a checkpoint path, or None for the shipped
-    static-stage policy). Goal attempts always use the settings' tolerance and steer_steps.
+    from ``policy`` (a PolicyNet, an SB3 PPO model, a checkpoint path, or None for the planners'
+    default policy). Goal attempts always use the settings' tolerance and steer_steps.
     """
 
     name = "search"
@@ -325,6 +326,7 @@ class Search(ABC):
         with a classical controller builds that instead)."""
         s, net = self.settings, policy_net(policy)
         check_algo(self.name, self.policy_algo, net)
+        self.problem = self.problem.for_policy(env_config_for(net))  # observed as the policy was trained
         return RLSteer(net, self.problem, s.tolerance, s.steer_steps)
 
     # ------------------------------------------------------------ shared steps

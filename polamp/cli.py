@@ -343,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
                            "(default: 0 for rrt and astar, the paper's planners; 2 for the +wait forms)")
     plan.add_argument("--seed", type=int, default=0)
     plan.add_argument("--checkpoint", type=Path, default=None,
-                      help="SB3 .zip (default: the shipped static-stage policy, polamp_ppo_static.zip; rl-rrt "
+                      help="SB3 .zip (default: the shipped moving-car policy, polamp_ppo_dynamic.zip; rl-rrt "
                            "needs a DDPG one)")
     plan.add_argument("--time-limit", type=float, default=60.0, help="seconds of search")
     plan.add_argument("--max-samples", type=int, default=None,

@@ -10,6 +10,7 @@ import pytest
 
 import scenarios
 from agents.policy import STATIC, load_policy
+from planners import env_config_for
 from planners.astar import plan_astar
 from planners.problem import PlanningError, Problem
 from planners.result import stitch
@@ -172,6 +173,25 @@ def test_checkpoint_of_the_wrong_spaces_is_refused():
         RLSteer(PolicyNet(other), Problem(OPEN, START, GOAL))
 
 
+def test_a_problem_is_observed_as_the_policy_was_trained():
+    """A problem built with the default env (no lidar prediction) is planned with the moving-car
+    policy as that policy observes it: 127 inputs, the beams cast again against the cars 1 s and
+    2 s ahead; a problem whose own config asks for another prediction is refused, naming both."""
+    from agents.policy import DYNAMIC
+
+    moving = policy_net(DYNAMIC)
+    plain = Problem(OPEN, START, GOAL)
+    seen = plain.for_policy(env_config_for(moving))
+    assert plain.observation_space.shape == (49,) and seen.observation_space.shape == (127,)
+    assert seen.config == {"lidar": {"predict": [1.0, 2.0]}} and np.array_equal(seen.goal, plain.goal)
+    assert seen.for_policy(env_config_for(moving)) is seen  # nothing to change
+    assert plain.for_policy(env_config_for(policy_net(STATIC))) is plain
+    result = plan_rrt(plain, moving, max_samples=50, time_limit=None)
+    assert result.success and verify_trajectory(result.trajectory, plain).ok
+    with pytest.raises(PlanningError, match=r"sets lidar to \{'predict': \[1.0\]\}.*trained with"):
+        Problem(OPEN, START, GOAL, config={"lidar": {"predict": [1.0]}}).for_policy(env_config_for(moving))
+
+
 def test_zero_time_budget_is_a_clean_no_plan(net):
     result = plan_rrt(Problem(OPEN, START, GOAL), net, time_limit=0)
     assert not result.success and "time budget" in result.message and len(result.trajectory) == 0
@@ -189,8 +209,10 @@ def test_unreachable_goal_is_a_clean_no_plan(net):
         assert not result.success and ("no plan" in result.message or "ran out of states" in result.message)
 
 
-def test_default_policy_is_the_shipped_static_one():
-    assert policy_net(None).n_inputs == 49
+def test_default_policy_is_the_shipped_moving_car_one():
+    """39 beams, 10 features and the beams cast again 1 s and 2 s ahead, which its file records."""
+    assert policy_net(None).n_inputs == 39 + 10 + 2 * 39
+    assert env_config_for(policy_net(None)) == {"lidar": {"predict": [1.0, 2.0]}}
 
 
 def test_stitch_keeps_the_clock():

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from agents.policy import STATIC
 from planners.astar import plan_astar
 from planners.problem import PlanningError, Problem
 from planners.rrt import plan_rrt
@@ -22,7 +23,7 @@ QUICK = {"time_limit": 2.0}  # bounds a search that (wrongly) runs instead of re
 
 @pytest.fixture(scope="module")
 def net():
-    return policy_net(None)
+    return policy_net(STATIC)  # the mechanics, with the plain 49-input static-stage policy
 
 
 @pytest.fixture(scope="module")

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import scenarios
+from agents.policy import STATIC
 from planners import Problem, plan
 from planners.querylog import KINDS, QueryLog
 from planners.search import SearchSettings, policy_net
@@ -26,7 +27,7 @@ SETTINGS = SearchSettings()
 
 @pytest.fixture(scope="module")
 def net():
-    return policy_net(None)
+    return policy_net(STATIC)  # the mechanics, with the plain 49-input static-stage policy
 
 
 class Spy(RLSteer):
