@@ -146,7 +146,10 @@ def main() -> None:
     section = (f"## Environment speed (`python benchmarks/env_speed.py --seconds {args.seconds:g} "
                f"--rounds {args.rounds}`)\n\n"
                f"Random actions, render off, one process, median of {args.rounds} alternating rounds; "
-               f"{machine_line()}.\n\n{table}\n")
+               f"{machine_line()}. The pymunk env casts its lidar through pymunk's public API "
+               f"(`segment_query_first`); until 2026-12-20 it called Chipmunk through pymunk's private cffi "
+               f"module, 2-3x faster on the lidar (the ratio was then 55.8x, on a quieter machine), which the "
+               f"project's rule against private names ended.\n\n{table}\n")
     write_section(args.out, "env_speed", section)
 
 
