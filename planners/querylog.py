@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from planners.problem import Problem
-from planners.search import PolicyLike, Steer, policy_net
+from planners.search import PolicyLike, Steer, env_config_for, policy_net
 from planners.steer import OUTCOMES, RLSteer, Segment
 
 KINDS = ("extension", "goal")
@@ -56,7 +56,9 @@ class QueryLog:
         """A logged RLSteer on ``problem``, built as a search builds its own (``policy`` as the
         planners take it; None for the planners' default policy; ``tolerance`` and
         ``max_steps`` the settings' goal tolerance and steer_steps)."""
-        return cls(RLSteer(policy_net(policy), problem, tolerance, max_steps), problem.goal)
+        net = policy_net(policy)
+        problem = problem.for_policy(env_config_for(net))  # observed as the policy was trained
+        return cls(RLSteer(net, problem, tolerance, max_steps), problem.goal)
 
     @property
     def rollouts(self) -> int:

@@ -118,6 +118,13 @@ def test_an_empty_log_has_empty_columns(net):
     assert log.counts() == {k: dict.fromkeys(OUTCOMES, 0) for k in KINDS}
 
 
+def test_the_log_observes_the_problem_as_its_policy_was_trained():
+    from agents.policy import DYNAMIC
+
+    log = QueryLog.for_problem(Problem(WALLED, START, GOAL), DYNAMIC)  # a problem of the default env
+    assert log.inner.problem.observation_space.shape == (39 + 10 + 2 * 39,)
+
+
 def test_env_accepts_starts_in_motion():
     """Tree states are in motion: both envs start there (v and gamma kept), with one observation."""
     start, goal = [40.0, 10.0, 0.2, 3.6, 0.35], [50.0, 14.0, 0.6, 0.0, 0.0]
