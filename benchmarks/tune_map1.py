@@ -48,6 +48,10 @@ VARIANTS = {
     "astar-speed3": ("astar", {**CONE, "speed": 3.0}),
     "astar-horizon2": ("astar", {**CONE, "horizon": 2.0}),
     "astar-horizon4": ("astar", {**CONE, "horizon": 4.0}),
+    # the moving-car policy reaches 72-79 % of A*'s primitives (the static-stage one 43-47 %), so A*
+    # meets many more states: a greedier search may reach the goal within N_max expansions
+    "astar-eps3": ("astar", {**CONE, "epsilon": 3.0}),
+    "astar-eps5": ("astar", {**CONE, "epsilon": 5.0}),
 }
 SCENE = "map1"
 
