@@ -37,8 +37,10 @@ def lines(path: Path) -> list[dict]:
 
 
 def test_ray_rows_equal_the_local_rows(planning, cluster, tmp_path):
-    local = planning.run_sweep(QUERIES, tmp_path / "local.jsonl", None, 10.0)
-    on_ray = planning.run_sweep(QUERIES, tmp_path / "ray.jsonl", None, 10.0, backend="ray")
+    # a limit no query meets (each takes well under a second), so that a loaded machine, or a cold
+    # kernel compile counted in the first query, cannot make the two backends' rows differ
+    local = planning.run_sweep(QUERIES, tmp_path / "local.jsonl", None, 60.0)
+    on_ray = planning.run_sweep(QUERIES, tmp_path / "ray.jsonl", None, 60.0, backend="ray")
     assert [r["success"] for r in local] == [True] * 4
     for a, b in zip(local, on_ray, strict=True):  # in the queries' order, whatever order they finished in
         assert {k: v for k, v in a.items() if k != "runtime_s"} == {k: v for k, v in b.items() if k != "runtime_s"}
