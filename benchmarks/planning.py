@@ -43,6 +43,7 @@ from planners import (
     plan,
     policy_net,
     settings_for,
+    steers_with_policy,
     uses_policy,
 )
 from polamp.ray_backend import BACKENDS, RayMissing, completed, connect, plan_query_task, require_ray
@@ -121,7 +122,11 @@ def planner_sha(planner: str, settings: dict) -> str:
 
 
 def _made(row: dict) -> tuple:
-    return row["checkpoint"], row["time_limit"], json.dumps(row["settings"], sort_keys=True)
+    """What made ``row`` besides its query: the checkpoint (only for a planner that steers with
+    a policy: a classical baseline's rows hold whichever default the sweep had, and stay valid
+    when it changes), the time limit and the settings."""
+    checkpoint = row["checkpoint"] if steers_with_policy(row["planner"]) else None
+    return checkpoint, row["time_limit"], json.dumps(row["settings"], sort_keys=True)
 
 
 def _key(row: dict) -> tuple:
@@ -207,7 +212,7 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
             f"(planner_sha {changed[0]['planner_sha']}, now {full[changed[0]['planner']]}): a default in the code "
             f"changed since they were made. One results file holds one setting's rows: give this run its own file "
             f"(--results), or delete {results} to redo it.")
-    others = [r for r in rows if _made(r) != _made(made)]
+    others = [r for r in rows if _made(r) != _made({**made, "planner": r["planner"]})]
     if others:
         own = results.with_name(f"{results.stem}-{made['checkpoint'][:8]}-t{time_limit:g}{results.suffix}")
         raise ResultsError(

@@ -34,6 +34,7 @@ import ddpg_table
 import dynamic_maps
 import paper
 import static_maps
+from planners import steers_with_policy
 from planning import DEFAULT_TIME_LIMIT, ResultsError, checkpoint_id, planner_sha, read_rows, scene_sha
 from report import BENCHMARKS_MD, ROOT, shown, write_section
 
@@ -117,7 +118,9 @@ def check(sweep: Sweep, path: Path) -> list[str]:
     problems = []
     shipped = checkpoint_id(None)
     for key, want in (("checkpoint", shipped), ("time_limit", float(sweep.time_limit)), ("settings", {})):
-        other = sorted({str(r[key]) for r in rows if r[key] != want})
+        # a classical baseline's rows hold the checkpoint default of their day, which changes nothing
+        other = sorted({str(r[key]) for r in rows
+                        if r[key] != want and (key != "checkpoint" or steers_with_policy(r["planner"]))})
         if other:
             problems.append(f"rows with {key} {', '.join(other)} (this sweep: {want})")
     stale = sorted({r["scene"] for r in rows if r["scene_sha"] != scene_sha(r["scene"])})

@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from agents.policy import STATIC  # the checkpoint of the rows of before rows named theirs
+
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 QUERY = {"planner": "rrt", "scene": "map1", "task": 0, "seed": 0}
 
@@ -35,13 +37,24 @@ def write_rows(path: Path, rows: list[dict], tail: str = "") -> Path:
     return path
 
 
-def test_old_rows_count_as_made_with_the_defaults(planning, tmp_path):
-    from agents.policy import STATIC
-
+def test_old_rows_count_as_made_with_the_defaults_of_their_day(planning, tmp_path):
+    """Rows of before rows named their checkpoint were made with the static-stage policy, the
+    default then: they resume as its rows, and are another checkpoint's for today's default."""
     results = write_rows(tmp_path / "r.jsonl", [old_row()])
-    for checkpoint in (None, STATIC, str(STATIC.with_suffix(""))):  # the shipped one, named or not
+    for checkpoint in (STATIC, str(STATIC.with_suffix(""))):  # the file, named or not
         (row,) = planning.run_sweep([QUERY], results, checkpoint, 60.0, run=False)
-        assert row["checkpoint"] == planning.checkpoint_id(None) and row["settings"] == {}
+        assert row["checkpoint"] == planning.checkpoint_id(STATIC) and row["settings"] == {}
+    assert planning.checkpoint_id(None) != planning.checkpoint_id(STATIC)
+    with pytest.raises(planning.ResultsError, match="made with other settings"):
+        planning.run_sweep([QUERY], results, None, 60.0, run=False)
+
+
+def test_a_classical_baselines_rows_outlive_a_change_of_the_default_policy(planning, tmp_path):
+    """A*-CMP steers with no policy: its rows (made when the default was the static-stage
+    policy) resume under today's default; a POLAMP planner's do not."""
+    cmp_query = {**QUERY, "planner": "astar-cmp"}
+    results = write_rows(tmp_path / "r.jsonl", [old_row(**cmp_query)])
+    assert len(planning.run_sweep([cmp_query], results, None, 60.0, run=False)) == 1
 
 
 def test_the_committed_results_still_report(planning):
@@ -63,12 +76,12 @@ def test_rows_of_another_version_of_a_scene_are_refused(planning, tmp_path):
     query = {"planner": "rrt", "scene": "map2-dyn-20", "task": 0, "seed": 0}
     legacy = write_rows(tmp_path / "old.jsonl", [old_row(**query)])
     with pytest.raises(planning.ResultsError, match="made on another version of map2-dyn-20 .*delete"):
-        planning.run_sweep([query], legacy, None, 60.0, run=False)
+        planning.run_sweep([query], legacy, STATIC, 60.0, run=False)
     shipped = planning.scene_sha("map2-dyn-20")
     assert shipped == planning.hashlib.sha256(scenarios.source("map2-dyn").read_bytes()).hexdigest()[:16]
     assert shipped != planning.LEGACY_SCENE_SHA["map2-dyn"] and planning.scene_sha("map2-dyn-70") == shipped
     current = write_rows(tmp_path / "new.jsonl", [old_row(**query, scene_sha=shipped)])
-    assert len(planning.run_sweep([query], current, None, 60.0, run=False)) == 1
+    assert len(planning.run_sweep([query], current, STATIC, 60.0, run=False)) == 1
     # static rows without a version are the shipped files' (those were not regenerated)
     assert planning.read_rows(write_rows(tmp_path / "s.jsonl", [old_row()]))[0]["scene_sha"] == \
         planning.scene_sha("map1")
@@ -158,7 +171,7 @@ def test_a_setting_goes_to_the_planners_that_have_it(planning, tmp_path, monkeyp
 def test_a_torn_last_line_is_dropped_with_a_warning(planning, tmp_path, capsys):
     other = {**QUERY, "seed": 1}
     results = write_rows(tmp_path / "r.jsonl", [old_row()], tail=json.dumps(old_row(seed=1))[:40])
-    assert [r["seed"] for r in planning.run_sweep([QUERY, other], results, None, 60.0, run=False)] == [0]
+    assert [r["seed"] for r in planning.run_sweep([QUERY, other], results, STATIC, 60.0, run=False)] == [0]
     assert f"warning: {results}, line 2: dropped a torn last line" in capsys.readouterr().err
     assert results.read_text().count("\n") == 1  # reading alone leaves the file as it is
 
@@ -167,7 +180,7 @@ def test_a_resumed_sweep_cuts_the_torn_line_before_appending(planning, tmp_path,
     monkeypatch.setattr(planning, "plan", lambda *args, **kwargs: fake_result())
     other = {**QUERY, "seed": 1}
     results = write_rows(tmp_path / "r.jsonl", [old_row()], tail=json.dumps(old_row(seed=1))[:40])
-    rows = planning.run_sweep([QUERY, other], results, None, 60.0)
+    rows = planning.run_sweep([QUERY, other], results, STATIC, 60.0)
     assert [r["seed"] for r in rows] == [0, 1] and rows[1]["message"] == "fake"
     assert [json.loads(line)["seed"] for line in results.read_text().splitlines()] == [0, 1]
 
@@ -177,7 +190,7 @@ def test_a_complete_last_row_without_its_newline_is_kept(planning, tmp_path, mon
     monkeypatch.setattr(planning, "plan", lambda *args, **kwargs: fake_result())
     results = tmp_path / "r.jsonl"
     results.write_text(json.dumps(old_row()))  # no newline
-    assert len(planning.run_sweep([QUERY, {**QUERY, "seed": 1}], results, None, 60.0)) == 2
+    assert len(planning.run_sweep([QUERY, {**QUERY, "seed": 1}], results, STATIC, 60.0)) == 2
     assert [json.loads(line)["seed"] for line in results.read_text().splitlines()] == [0, 1]
 
 
@@ -186,7 +199,7 @@ def test_a_torn_line_inside_the_file_is_an_error_naming_file_and_line(planning, 
     results = write_rows(tmp_path / "r.jsonl", [old_row()], tail=torn + json.dumps(old_row(seed=1)) + "\n")
     with pytest.raises(planning.ResultsError,
                        match=rf"^{re.escape(str(results))}, line 2: not a JSON row, and not the last"):
-        planning.run_sweep([QUERY], results, None, 60.0, run=False)
+        planning.run_sweep([QUERY], results, STATIC, 60.0, run=False)
 
 
 def run_tune(*flags: str):
