@@ -2,6 +2,8 @@
 a short PPO run on the batched env improves the return."""
 
 
+import hashlib
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -197,7 +199,7 @@ def test_a_run_continued_from_a_copied_latest_counts_its_lineage_steps(tmp_path)
                                                     "init_from": str(tmp_path / "copies" / "a.zip")}),
                    log=lambda *a: None)
     assert second["init_steps"] == 1024 and second["timesteps"] == 512
-    a_sha = __import__("hashlib").sha256((tmp_path / "copies" / "a.zip").read_bytes()).hexdigest()
+    a_sha = hashlib.sha256((tmp_path / "copies" / "a.zip").read_bytes()).hexdigest()
     assert second["init_sha256"] == a_sha  # which file, even after another is copied under its name
     record = ship(tmp_path / "b", "empty", command="test", out=tmp_path / "copies" / "b.zip", latest=True)
     assert record["init_sha256"] == a_sha and record["init_from"] == str(tmp_path / "copies" / "a.zip")
