@@ -29,7 +29,9 @@ from report import BENCHMARKS_MD, ROOT, machine_line, write_section
 # What the tuning started from: POLAMP-RRT's defaults until it (the static-stage policy's), which
 # every variant states in full, so that its rows keep their meaning when a default changes
 FORMER = {"goal_cone": [math.pi / 4, math.pi / 2], "goal_bias": 0.1}
-CONE = {"goal_cone": [math.pi / 4, math.pi / 2]}  # POLAMP-A*'s (unchanged)
+# POLAMP-A*'s goal cone until 2026-12-21 (its default since: none, the paper's Alg. 2), and the
+# base of its variants, each changing one lever from it ("astar-cone_none" is the default)
+CONE = {"goal_cone": [math.pi / 4, math.pi / 2]}
 # name -> (planner, settings); one lever changed per variant, then the paper's combination
 VARIANTS = {
     "former": ("rrt", FORMER),
@@ -44,6 +46,10 @@ VARIANTS = {
     # (POLAMP-RRT's defaults since)
     "paper": ("rrt", {"goal_cone": None, "goal_bias": 0.0}),
     "astar": ("astar", CONE),
+    # h until 2026-12-21, the straight line (its default since: the map's cost-to-go): the moving-car
+    # policy reaches most primitives, so A* meets many states, and an h that knows from which side
+    # the goal is entered brings it there facing the goal
+    "astar-euclidean": ("astar", {**CONE, "heuristic": "euclidean"}),
     "astar-cone_none": ("astar", {"goal_cone": None}),
     "astar-speed3": ("astar", {**CONE, "speed": 3.0}),
     "astar-horizon2": ("astar", {**CONE, "horizon": 2.0}),
@@ -107,14 +113,16 @@ def main() -> None:
         print(lines[-1], flush=True)
     table = "\n".join(lines)
     print(table)
-    write_section(args.out, "tune_map1", (
+    write_section(args.out, f"tune_map1-{tag}", (
         f"## The POLAMP planners' settings tuned on Map1 (`python benchmarks/tune_map1.py --checkpoint "
         f"{args.checkpoint} --repeats {args.repeats}`)\n\n"
         f"Map1's {args.tasks} tasks per variant (x {args.repeats} seeds for RRT, A* once), policy "
         f"`{args.checkpoint}` (sha256 {checkpoint_id(args.checkpoint)}), time limit {args.time_limit:g} s. "
         f"Each variant states the settings it tunes in full (`former`: POLAMP-RRT's defaults before this "
-        f"tuning, `planners.rrt.RRTSettings`; A*'s, `planners.astar.AStarSettings`, are unchanged); N_max, "
-        f"R_ext, D and N_nbs stay the paper's. Map2 and Map3 are not used for tuning. {machine_line()}.\n\n"
+        f"tuning, `planners.rrt.RRTSettings`; POLAMP-A*'s variants change one lever from `astar`, its goal cone "
+        f"until 2026-12-21 with the map's cost-to-go as h (`astar-euclidean`: the straight line it had "
+        f"before; its defaults since: `astar-cone_none`); N_max, R_ext, D and N_nbs stay the paper's. "
+        f"Map2 and Map3 are not used for tuning. {machine_line()}.\n\n"
         f"{table}\n"))
 
 

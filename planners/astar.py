@@ -4,8 +4,15 @@ Expanding a state applies each of ``n_steering`` steering angles, spread over
 [-gamma_max, gamma_max], at speed ``speed`` for ``horizon`` seconds to get the desired end
 poses, and steers to all of them as one batch; arrivals are successors with cost g = time
 driven. States are compared on a grid of ``cell`` metres and ``heading_cell`` radians; a
-successor enters OPEN when it improves its cell's g. f = g + eps * h, h = distance / speed.
+successor enters OPEN when it improves its cell's g. f = g + eps * h, h = cost-to-go / speed.
 The search ends as soon as a goal attempt (from any successor within D) succeeds.
+
+The paper leaves h open. The default, ``heuristic="map"``, is the turning-aware cost-to-go over
+the static map that A*-CMP uses (``planners.cost_to_go``): it knows from which side the goal must
+be entered, so the search arrives facing the goal, where RL-Steer's goal attempts succeed; a
+successor from which the map says the goal cannot be reached is dropped. ``"euclidean"`` is
+the straight-line distance (on Map1 with the moving-car policy, 18 of 20 tasks vs 13;
+benchmarks/tune_map1.py).
 """
 
 from __future__ import annotations
@@ -16,10 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planners.cost_to_go import CostToGo
 from planners.problem import Problem
 from planners.result import PlanResult
 from planners.search import PolicyLike, Search, SearchSettings, Steer, is_non_negative, is_positive, is_whole, require
 from scenarios.kinematics import arc
+
+HEURISTICS = ("map", "euclidean")
 
 
 @dataclass
@@ -31,6 +41,7 @@ class AStarSettings(SearchSettings):
     epsilon: float = 2.0         # weight on h
     cell: float = 1.0            # m
     heading_cell: float = math.pi / 12
+    heuristic: str = "map"       # h: "map" (cost-to-go around the static map) or "euclidean"
 
     def check(self) -> None:
         super().check()
@@ -41,6 +52,7 @@ class AStarSettings(SearchSettings):
         require(is_non_negative(self.epsilon), "epsilon", "a weight >= 0", self.epsilon)
         require(is_positive(self.cell), "cell", "a positive number of metres", self.cell)
         require(is_positive(self.heading_cell), "heading_cell", "a positive number of radians", self.heading_cell)
+        require(self.heuristic in HEURISTICS, "heuristic", " or ".join(map(repr, HEURISTICS)), self.heuristic)
 
 
 class POLAMPAStar(Search):
@@ -53,6 +65,7 @@ class POLAMPAStar(Search):
         super().__init__(problem, policy, settings, steer=steer)
         g_max = problem.limits.gamma_max
         self.steering = np.linspace(-g_max, g_max, self.settings.n_steering)
+        self.cost_to_go = CostToGo(self.problem, self.problem.goal) if self.settings.heuristic == "map" else None
 
     def primitives(self, node: int) -> np.ndarray:
         """End poses (k, 5) of the primitives from ``node`` that leave the car free."""
@@ -71,7 +84,12 @@ class POLAMPAStar(Search):
         return key + (int(step * self.problem.dt // self.wait),) if self.wait > 0 else key
 
     def _h(self, state: np.ndarray) -> float:
-        return math.hypot(*(state[:2] - self.problem.goal[:2])) / self.settings.speed
+        """Seconds to the goal at the primitives' speed; inf: the map says it cannot be reached."""
+        if self.cost_to_go is None:
+            metres = math.hypot(*(state[:2] - self.problem.goal[:2]))
+        else:
+            metres = float(self.cost_to_go.metres(state)[0])
+        return metres / self.settings.speed
 
     def _run(self) -> None:
         s, tree = self.settings, self.tree
@@ -99,11 +117,12 @@ class POLAMPAStar(Search):
                     continue
                 g = tree.cost[node] + len(segment.controls) * self.problem.dt
                 key = self._key(segment.end, segment.last_step)
-                if g < best.get(key, math.inf):
+                h = self._h(segment.end)
+                if g < best.get(key, math.inf) and math.isfinite(h):
                     best[key] = g
                     child = tree.add(node, segment, cost=g)
                     new.append(child)
-                    heapq.heappush(open_list, (g + s.epsilon * self._h(segment.end), child, child))
+                    heapq.heappush(open_list, (g + s.epsilon * h, child, child))
             if new and self.try_goal(new):
                 return
         self.exhausted = not open_list

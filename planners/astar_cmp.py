@@ -11,15 +11,16 @@ with ``core.step_into`` and checked at every step against the static scene
 (``core.hits_cars`` on ``problem.npc_centers``), the NPC rectangles inflated by ``margin`` so
 that a plan free at the stamps stays free between them (the verifier checks between stamps).
 
-g is the time driven (s); h (s) is a distance to the goal over v_max from two backward
-Dijkstras over the static map, made once per query: a turning-aware one over (x, y, heading)
-cells of forward arcs at up to the least turning radius (``heuristic_cell``,
-``heuristic_headings``), which knows from which side a goal must be entered, and a plain one
-of the body centre's grid distance around the boxes, a relaxation: a state it cannot lead to
-the goal is dropped, so a goal walled off from the start is a quick no-plan. States are
-compared on a grid of position, heading, speed, steering and (among moving cars, where the
-same place later is another state) time. Among moving cars a primitive that hits a car after
-more than ``truncate`` seconds also yields its part up to the last whole multiple of them.
+g is the time driven (s); h (s) is a distance to the goal over v_max (``planners.cost_to_go``,
+shared with POLAMP-A*) from two backward Dijkstras over the static map, made once per query:
+a turning-aware one over (x, y, heading) cells of forward arcs at up to the least turning
+radius (``heuristic_cell``, ``heuristic_headings``), which knows from which side a goal must
+be entered, and a plain one of the body centre's grid distance around the boxes, a
+relaxation: a state it cannot lead to the goal is dropped, so a goal walled off from the
+start is a quick no-plan. States are compared on a grid of position, heading, speed, steering
+and (among moving cars, where the same place later is another state) time. Among moving
+cars a primitive that hits a car after more than ``truncate`` seconds also yields its part up
+to the last whole multiple of them.
 
 The goal is connected by exact rollouts too: every primitive checks the goal tolerance at
 every step, and from states behind the goal, within ``goal_distance`` and facing it within
@@ -46,6 +47,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from planners.controllers import admissible, cars_near
+from planners.cost_to_go import CostToGo, state_metres
 from planners.problem import PlanningError, Problem
 from planners.result import PlanResult
 from planners.search import (
@@ -64,7 +66,6 @@ RAN, HIT, GOAL, HORIZON, MISSED = 0, 1, 2, 3, 4
 # primitive rows: (mode, steering target, acceleration (an approach's: its speed), steps, lookahead)
 STEER, HOLD, APPROACH = 0, 1, 2
 _BRAKE = 1.0  # m/s^2: how hard an approach that must match the target's speed slows down
-_HOLE = 10.0  # m added to the map distance where the turning-aware cost-to-go has no value
 
 
 @dataclass
@@ -281,32 +282,14 @@ def _expand(state, step, accels, steering, horizon_steps, wait_steps, truncate, 
 
 @numba.njit(cache=True)
 def _keys_and_h(states, steps, grid, field, field_cell, turns, turns_cell, p, h_out, keys_out):
-    """Each state's grid key (one int64) and h (s; inf where the goal cannot be reached).
-    ``grid``: cell, heading_cell, speed_cell, steering step, time_cell (<= 0: no time), dt.
-    h is the cost-to-go of ``turns`` (``_heading_field``; the least over the 3 x 3 cells around
-    the state, at its heading) when known and not below the map distance ``field``
-    (``_distance_field``), else the map distance plus ``_HOLE`` m; over v_max."""
+    """Each state's grid key (one int64) and h (s; inf where the goal cannot be reached): the
+    cost-to-go (``cost_to_go.state_metres`` of the fields ``field`` and ``turns``) over v_max.
+    ``grid``: cell, heading_cell, speed_cell, steering step, time_cell (<= 0: no time), dt."""
     cell, heading_cell, speed_cell, g_step, time_cell, dt = grid[0], grid[1], grid[2], grid[3], grid[4], grid[5]
     n_heading = int(math.ceil(2.0 * math.pi / heading_cell))
-    nx, ny = field.shape[0], field.shape[1]
-    tx, ty, tk = turns.shape[0], turns.shape[1], turns.shape[2]
-    two_pi = 2.0 * math.pi
     for i in range(states.shape[0]):
         s = states[i]
-        cx = s[0] + p[core.CENTER_OFFSET] * math.cos(s[2])
-        cy = s[1] + p[core.CENTER_OFFSET] * math.sin(s[2])
-        fx, fy = int(math.floor(cx / field_cell)), int(math.floor(cy / field_cell))
-        flat = field[fx, fy] if 0 <= fx < nx and 0 <= fy < ny else np.inf
-        if math.isfinite(flat):
-            a, b = int(math.floor(s[0] / turns_cell)), int(math.floor(s[1] / turns_cell))
-            k = int(math.floor((s[2] % two_pi) / two_pi * tk)) % tk
-            turn = np.inf
-            for da in range(-1, 2):
-                for db in range(-1, 2):
-                    if 0 <= a + da < tx and 0 <= b + db < ty:
-                        turn = min(turn, turns[a + da, b + db, k])
-            flat = max(turn, flat) if math.isfinite(turn) else flat + _HOLE
-        h_out[i] = flat / p[core.V_MAX]
+        h_out[i] = state_metres(s, field, field_cell, turns, turns_cell, p) / p[core.V_MAX]
         ix = min(max(int(math.floor(s[0] / cell)), 0), 4095)
         iy = min(max(int(math.floor(s[1] / cell)), 0), 4095)
         ih = int(math.floor((core.wrap(s[2]) + math.pi) / heading_cell)) % n_heading
@@ -314,119 +297,6 @@ def _keys_and_h(states, steps, grid, field, field_cell, turns, turns_cell, p, h_
         ig = min(max(int(round((s[4] + p[core.GAMMA_MAX]) / g_step)), 0), 31) if g_step > 0 else 0
         it = min(int(steps[i] * dt / time_cell), (1 << 20) - 1) if time_cell > 0 else 0
         keys_out[i] = ((((ix * 4096 + iy) * 128 + ih) * 32 + iv) * 32 + ig) * (1 << 20) + it
-
-
-@numba.njit(cache=True)
-def _distance_field(packed, width, height, half_width, cell, source_x, source_y):
-    """Grid distance (m, 8-connected) from the cell of (source_x, source_y) to every cell whose
-    centre could be the car's body centre: one at least ``half_width`` minus half a cell
-    diagonal from every box, every polygon part and (when it is a wall) the border. A
-    relaxation: every pose the car can take lies in a free cell, so no real passage is cut."""
-    nx, ny = int(math.ceil(width / cell)), int(math.ceil(height / cell))
-    clear = half_width - cell * math.sqrt(2.0) / 2.0
-    free = np.ones((nx, ny), dtype=np.bool_)
-    rects = packed.rects
-    for i in range(nx):
-        x = (i + 0.5) * cell
-        for j in range(ny):
-            y = (j + 0.5) * cell
-            if packed.border and min(min(x, width - x), min(y, height - y)) < clear:
-                free[i, j] = False
-                continue
-            for m in range(rects.shape[0]):
-                r = rects[m]
-                if math.hypot(x - r[0], y - r[1]) >= r[6] + clear:
-                    continue
-                lx = abs(r[2] * (x - r[0]) + r[3] * (y - r[1])) - r[4]
-                ly = abs(-r[3] * (x - r[0]) + r[2] * (y - r[1])) - r[5]
-                if math.hypot(max(lx, 0.0), max(ly, 0.0)) < clear:
-                    free[i, j] = False
-                    break
-            for m in range(packed.polys.shape[0]):
-                if not free[i, j]:
-                    break
-                part = packed.polys[m]
-                if math.hypot(x - part[0, 0], y - part[0, 1]) >= part[0, 2] + clear:
-                    continue
-                if core.point_poly_distance(x, y, part) < clear:
-                    free[i, j] = False
-    dist = np.full((nx, ny), np.inf)
-    sx = min(max(int(math.floor(source_x / cell)), 0), nx - 1)
-    sy = min(max(int(math.floor(source_y / cell)), 0), ny - 1)
-    dist[sx, sy] = 0.0
-    heap = [(0.0, sx, sy)]
-    diag = cell * math.sqrt(2.0)
-    while len(heap):
-        d, i, j = heapq.heappop(heap)
-        if d > dist[i, j]:
-            continue
-        for di in range(-1, 2):
-            for dj in range(-1, 2):
-                if di == 0 and dj == 0:
-                    continue
-                a, b = i + di, j + dj
-                if a < 0 or b < 0 or a >= nx or b >= ny or not free[a, b]:
-                    continue
-                nd = d + (diag if di != 0 and dj != 0 else cell)
-                if nd < dist[a, b]:
-                    dist[a, b] = nd
-                    heapq.heappush(heap, (nd, a, b))
-    return dist
-
-
-@numba.njit(cache=True)
-def _heading_field(packed, p, width, height, goal, cell, n_heading, radius, step):
-    """Cost-to-go (m) to ``goal`` over rear-axle cells (x, y of ``cell`` m, heading of
-    2 pi / ``n_heading``): a backward Dijkstra of forward arcs ``step`` m long at curvatures
-    0, +-1 / (2 radius), +-1 / radius, the car's body checked at each arc's middle and end
-    against the boxes and the border; each cell keeps its cheapest arrival's exact pose (inf:
-    never reached). Forward-only and turning-radius aware: it knows from which side the goal
-    must be entered, which a distance on the map does not."""
-    nx, ny = int(math.ceil(width / cell)), int(math.ceil(height / cell))
-    cost = np.full((nx, ny, n_heading), np.inf)
-    poses = np.zeros((nx, ny, n_heading, 3))
-    kappas = np.array([0.0, 0.5 / radius, -0.5 / radius, 1.0 / radius, -1.0 / radius])
-    car = np.empty(core.RECT)
-    pose = np.zeros(5)
-    two_pi = 2.0 * math.pi
-
-    def index(x, y, th):
-        return (int(math.floor(x / cell)), int(math.floor(y / cell)),
-                int(math.floor((th % two_pi) / two_pi * n_heading)) % n_heading)
-
-    i, j, k = index(goal[0], goal[1], goal[2])
-    if not (0 <= i < nx and 0 <= j < ny):
-        return cost
-    cost[i, j, k] = 0.0
-    poses[i, j, k, 0], poses[i, j, k, 1], poses[i, j, k, 2] = goal[0], goal[1], goal[2]
-    heap = [(0.0, i, j, k)]
-    while len(heap):
-        d, i, j, k = heapq.heappop(heap)
-        if d > cost[i, j, k]:
-            continue
-        x, y, th = poses[i, j, k, 0], poses[i, j, k, 1], poses[i, j, k, 2]
-        for kappa in kappas:
-            ok = True
-            nx_, ny_, nth = x, y, th
-            for frac in (0.5, 1.0):  # drive the arc backwards: where it would have come from
-                px, py, pth = core.arc_pose(x, y, th, kappa, -step * frac)
-                pose[0], pose[1], pose[2] = px, py, pth
-                core.car_rect(pose, p, car)
-                if core.hits_static(car, packed, 0):
-                    ok = False
-                    break
-                nx_, ny_, nth = px, py, pth
-            if not ok:
-                continue
-            a, b, c = index(nx_, ny_, nth)
-            if a < 0 or b < 0 or a >= nx or b >= ny:
-                continue
-            nd = d + step
-            if nd < cost[a, b, c]:
-                cost[a, b, c] = nd
-                poses[a, b, c, 0], poses[a, b, c, 1], poses[a, b, c, 2] = nx_, ny_, nth
-                heapq.heappush(heap, (nd, a, b, c))
-    return cost
 
 
 # ---------------------------------------------------------------------------- the search
@@ -471,14 +341,9 @@ class _Lattice:
         rows = 2 * (len(self.accels) * len(steering) + 1)
         self.buffers = (np.empty((rows, 5)), np.empty((rows, 5)), np.empty(rows, dtype=np.int64),
                         np.empty(rows, dtype=np.int64), np.empty(rows), np.empty(rows, dtype=np.int64))
-        centre = goal[:2] + p[core.CENTER_OFFSET] * np.array([math.cos(goal[2]), math.sin(goal[2])])
-        w, h = problem.size
-        self.field_cell = settings.heuristic_cell / 2
-        self.field = _distance_field(problem.packed, float(w), float(h), float(p[core.HALF_WIDTH]),
-                                     self.field_cell, float(centre[0]), float(centre[1]))
-        radius = problem.car.wheelbase / math.tan(g_max)
-        self.turns = _heading_field(problem.packed, p, float(w), float(h), goal, settings.heuristic_cell,
-                                    settings.heuristic_headings, radius, 1.5 * settings.heuristic_cell)
+        self.cost_to_go = CostToGo(problem, goal, settings.heuristic_cell, settings.heuristic_headings)
+        self.field, self.field_cell = self.cost_to_go.field, self.cost_to_go.field_cell
+        self.turns = self.cost_to_go.turns
         # nodes: state, step, parent, the primitive that led here, g, alive, key
         cap = 4096
         self.states = np.zeros((cap, 5))

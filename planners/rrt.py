@@ -34,11 +34,9 @@ class RRTSettings(SearchSettings):
     max_samples: int = 1500       # N_max
     n_neighbors: int = 5          # N_nbs
     extend_radius: float = 10.0   # R_ext, m
-    # the paper's Alg. 1: uniform samples, and the goal attempted from every tree state within D.
-    # Re-tuned on Map1 for the moving-car policy (benchmarks/tune_map1.py, 20 tasks x 5 seeds): 86 %
-    # against 80 % with the goal cone (pi/4, pi/2) and a goal bias of 0.1, which the static-stage
-    # policy needed (it missed goals attempted from the side)
-    goal_cone: tuple[float, float] | None = None
+    # the paper's Alg. 1: uniform samples (and, as every search's default, the goal attempted from
+    # every tree state within D). Re-tuned on Map1 for the moving-car policy (benchmarks/tune_map1.py,
+    # 20 tasks x 5 seeds): 86 % against 80 % with the goal cone (pi/4, pi/2) and a goal bias of 0.1
     goal_bias: float = 0.0        # share of samples drawn in the goal's approach cone
     max_bearing: float = math.pi / 3   # an extension turns at most this far towards the sample
     heading_weight: float = 4.33  # m per rad of turning in the nearest metric (the least turning radius)

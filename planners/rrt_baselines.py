@@ -45,7 +45,6 @@ class ESSettings(RRTSettings):
     solved the most (27 of 30; (0.8, 2.5, -1.0) 23, (0.3, 1.0, -0.4) 27 but slower)."""
 
     max_samples: int = 3000
-    goal_cone: tuple[float, float] | None = None  # the paper: attempt the goal from every state within D
     goal_bias: float = 0.1  # as the committed sweeps were made (POLAMP-RRT's default became 0)
     k_rho: float = 0.5     # 1/s: v = k_rho rho (capped at v_max)
     k_alpha: float = 1.5   # 1/s: on the bearing of the target
@@ -72,7 +71,6 @@ class DWASettings(RRTSettings):
 
     tolerance: tuple[float, float] = (0.5, math.pi)       # any heading: DWA ignores the final orientation
     node_tolerance: tuple[float, float] = (1.0, math.pi)
-    goal_cone: tuple[float, float] | None = None  # the paper: attempt the goal from every state within D
     goal_bias: float = 0.1  # as the committed sweeps were made (POLAMP-RRT's default became 0)
     # s: 3 s and 2 s both solve 7 of 9 tasks among moving cars (map2-dyn-10/30, map3-dyn-30, tasks 0-2,
     # 30 s; 1.5 s solved 3 before candidates were checked past their arrival), but with 2 s the steer

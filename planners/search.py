@@ -233,13 +233,13 @@ class SearchSettings:
     node_tolerance: tuple[float, float] = (1.0, math.radians(20))
     steer_steps: int | None = None           # RL-Steer step limit towards the goal (default: the env's max_steps)
     node_steps: int = 80                     # ... and towards an intermediate state
-    # the goal is attempted from states that face it within goal_cone[0] (rad) and whose
-    # heading is within goal_cone[1] of the goal's, where the static-stage policy reaches 15-95 %
-    # of 15-30 m goals on open ground (None: from every state within D, as the paper says, at
-    # the cost of many failed 30 s rollouts). On tasks 0-9 of Map1-3 (RRT, seed 0) the cone
-    # (pi/4, 1.2) solved 19 of 30, this one and (pi/3, 2.0) 20 of 30. POLAMP-A* keeps it (on Map1 with
-    # the moving-car policy it solves as many without, 2.5x slower); POLAMP-RRT's default is None
-    goal_cone: tuple[float, float] | None = (math.pi / 4, math.pi / 2)
+    # None (the paper's Algs. 1 and 2): the goal is attempted from every state within D. A pair
+    # (bearing, heading difference) in radians: only from states that face it within the first and
+    # whose heading is within the second of the goal's, as the static-stage policy needed (it missed
+    # goals attempted from the side). Re-tuned on Map1 for the moving-car policy
+    # (benchmarks/tune_map1.py): with the cone (pi/4, pi/2) POLAMP-RRT solves 80 % (20 tasks x 5
+    # seeds, goal bias 0.1) against 86 % without, POLAMP-A* (map h) 18 of 20 tasks against 19
+    goal_cone: tuple[float, float] | None = None
     # > 0, and only among moving cars (not in the paper, whose policy brakes by itself): the
     # planner may stop and stand this many seconds. Every goal attempt (and every RRT
     # extension) is steered both at once and after standing; A* also gets a stop-and-wait

@@ -59,7 +59,7 @@ def test_a_bad_rrt_setting_is_refused(net, problem, name, value):
 
 @pytest.mark.parametrize("name, value", [
     ("n_steering", 0), ("speed", 0.0), ("horizon", -3.0), ("epsilon", -1.0), ("cell", 0.0),
-    ("heading_cell", math.nan)])
+    ("heading_cell", math.nan), ("heuristic", "manhattan"), ("heuristic", None)])
 def test_a_bad_astar_setting_is_refused(net, problem, name, value):
     with pytest.raises(PlanningError, match=f"^{name} must be .*, got "):
         plan_astar(problem, net, **{name: value, **QUICK})

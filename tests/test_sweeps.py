@@ -233,7 +233,7 @@ def test_the_tuning_benchmark_tabulates_each_variants_own_file(planning, tmp_pat
     assert out.returncode == 0, out.stderr
     assert re.search(r"\| bias0 \| POLAMP-RRT \| `\{\"goal_cone\": \[0.785\d+, 1.570\d+\], \"goal_bias\": 0.0\}` "
                      r"\| 2 of 2 \| 50.0 % \|", out.stdout)
-    assert "tune_map1:begin" in (tmp_path / "B.md").read_text()
+    assert f"tune_map1-{tag}:begin" in (tmp_path / "B.md").read_text()  # one section per policy
     write_rows(tmp_path / f"bias0.2-{tag}.jsonl", rows({}))  # rows of other settings under this variant
     out = run_tune("--variants", "bias0.2", *flags)
     assert out.returncode != 0 and "other settings" in out.stderr
