@@ -8,7 +8,17 @@ known poses), within the episode's 300 steps in all. A task counts as solved by 
 some w works. So the oracle's rate is what a policy that had learnt only *when* to set off
 would reach, and a lower bound on how many tasks can be solved at all.
 
-    python benchmarks/dynamic_stage_oracle.py [--checkpoint agents/checkpoints/polamp_ppo_static.zip ...]
+A second bound asks no policy: the expert, A*-CMP's local solver (``solve_local``: a lattice of
+the car's own rollouts with exact knowledge of the NPC), plans from the start to the goal at the
+validation's 0.3 m / 10 deg within the episode's 30 s (``--expert-time-limit`` s of search per
+task). What it solves a forward-only car can solve; what it misses may still be solvable.
+
+    python benchmarks/dynamic_stage_oracle.py [--checkpoint agents/checkpoints/polamp_ppo_dynamic.zip ...]
+        [--expert-time-limit 10]
+
+Results accumulate in benchmarks/results/dynamic_stage_oracle.json, one entry per policy (a run
+replaces the entries of the policies it is given) and one for the expert (made once; ``--expert``
+makes it again), and the table shows them all.
 """
 
 from __future__ import annotations
@@ -24,12 +34,14 @@ import numpy as np
 from tqdm import tqdm
 
 import scenarios
-from planners import Problem, policy_net
+from planners import Problem, env_config_for, policy_net
+from planners.astar_cmp import solve_local
 from planners.steer import RLSteer
 from report import BENCHMARKS_MD, ROOT, write_section
 
 SETS = [f"fragment{k}-dyn-val" for k in range(12)]
 TOLERANCES = {"1 m / 20 deg": (1.0, math.radians(20)), "0.3 m / 10 deg": (0.3, math.radians(10))}
+EXPERT = "A*-CMP expert"
 
 
 def oracle(net, scene_names: list[str], waits: np.ndarray, episode_steps: int = 300) -> dict:
@@ -39,7 +51,7 @@ def oracle(net, scene_names: list[str], waits: np.ndarray, episode_steps: int = 
         scene = scenarios.load(scene_name)
         for task in scene.tasks:
             problem = Problem(scene, task.start, task.goal, task.npcs, horizon=episode_steps * 0.1 + 1)
-            steer = RLSteer(net, problem)
+            steer = RLSteer(net, problem.for_policy(env_config_for(net)))  # observed as the policy was trained
             starts, first_steps, limits = [], [], []
             for w in waits:
                 if w == 0:
@@ -64,27 +76,53 @@ def oracle(net, scene_names: list[str], waits: np.ndarray, episode_steps: int = 
     return found
 
 
+def expert(scene_names: list[str], time_limit: float, episode_steps: int = 300) -> dict:
+    """Per task at 0.3 m / 10 deg: the expert's plan duration (s) if it reached the goal within
+    the episode, else None."""
+    tol = TOLERANCES["0.3 m / 10 deg"]
+    out = []
+    for scene_name in tqdm(scene_names, desc="expert, fragments", leave=False):
+        scene = scenarios.load(scene_name)
+        for task in scene.tasks:
+            problem = Problem(scene, task.start, task.goal, task.npcs, horizon=episode_steps * 0.1 + 1)
+            local = solve_local(problem, task.start, 0, task.goal, tolerance=tol, time_limit=time_limit)
+            steps = None if local is None else len(local.controls)
+            out.append(None if steps is None or steps > episode_steps else steps * problem.dt)
+    return {"0.3 m / 10 deg": out, "time_limit": time_limit}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--checkpoint", nargs="+", default=["agents/checkpoints/polamp_ppo_static.zip",
-                                                            "runs/polamp4/best-dynamic.zip"])
+    parser.add_argument("--checkpoint", nargs="*", default=["agents/checkpoints/polamp_ppo_dynamic.zip"])
     parser.add_argument("--max-wait", type=float, default=10.0)
+    parser.add_argument("--expert-time-limit", type=float, default=10.0, help="s of search per task")
+    parser.add_argument("--expert", action="store_true", help="plan the expert's entry again")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "dynamic_stage_oracle.json")
     args = parser.parse_args()
     waits = np.arange(0.0, args.max_wait + 1e-9, 0.5)
-    results = {}
+    saved = json.loads(args.out.read_text()) if args.out.exists() else {}
+    if saved and saved.get("waits") != waits.tolist():
+        raise SystemExit(f"dynamic_stage_oracle.py: {args.out} holds results of waits up to {saved['waits'][-1]:g} s, "
+                         f"not {args.max_wait:g} s: give this run its own --out, or delete that file")
+    results = saved.get("results", {})
     for ckpt in args.checkpoint:
         path = Path(ckpt) if Path(ckpt).exists() else ROOT / ckpt
         if not path.exists():
-            print(f"skipping {ckpt}: no such file")
-            continue
+            raise SystemExit(f"dynamic_stage_oracle.py: no checkpoint {ckpt}")
         results[ckpt] = oracle(policy_net(path), SETS, waits)
-    args.out.write_text(json.dumps({"waits": waits.tolist(), "results": results}, indent=1))
+        args.out.write_text(json.dumps({**saved, "waits": waits.tolist(), "results": results}, indent=1))
+    ceiling = saved.get("expert")
+    if args.expert or ceiling is None or ceiling["time_limit"] != args.expert_time_limit:
+        ceiling = expert(SETS, args.expert_time_limit)
+    args.out.write_text(json.dumps({"waits": waits.tolist(), "results": results, "expert": ceiling}, indent=1))
     lines = ["## Dynamic stage: a wait-then-go oracle (`python benchmarks/dynamic_stage_oracle.py`)", "",
              f"The {len(SETS)} fragments' dynamic validation tasks (one adversarial NPC each). \"go\": the policy "
              "drives from the start at once (what the validation measures). \"wait, then go\": the car first stands "
              f"still 0-{args.max_wait:g} s (0.5 s steps) and a task counts if some wait works, within 300 steps in "
-             f"all. {platform.machine()}, Python {platform.python_version()}, {date.today()}.", "",
+             f"all. {EXPERT}: `solve_local` (exact knowledge of the NPC, {ceiling['time_limit']:g} s of search per "
+             "task; it may stand and wait) from the start, within the episode's 30 s: what a forward-only car can do "
+             "at least. "
+             f"{platform.machine()}, Python {platform.python_version()}, {date.today()}.", "",
              "| policy | tolerance | tasks | go | wait, then go | median wait of the oracle's successes, s |",
              "|---|---|---:|---:|---:|---:|"]
     for ckpt, per_tol in results.items():
@@ -94,6 +132,9 @@ def main() -> None:
             any_ = [b for b in best if b is not None]
             median = f"{np.median(any_):.1f}" if any_ else "-"
             lines.append(f"| `{ckpt}` | {name} | {n} | {100 * go / n:.1f} % | {100 * len(any_) / n:.1f} % | {median} |")
+    plans = ceiling["0.3 m / 10 deg"]
+    solved = [d for d in plans if d is not None]
+    lines.append(f"| {EXPERT} | 0.3 m / 10 deg | {len(plans)} | {100 * len(solved) / len(plans):.1f} % | - | - |")
     table = "\n".join(lines)
     print(table)
     write_section(BENCHMARKS_MD, "dynamic_stage_oracle", table + "\n")
