@@ -17,8 +17,8 @@ task). What it solves a forward-only car can solve; what it misses may still be 
         [--expert-time-limit 10]
 
 Results accumulate in benchmarks/results/dynamic_stage_oracle.json, one entry per policy (a run
-replaces the entries of the policies it is given) and one for the expert (made once; ``--expert``
-makes it again), and the table shows them all.
+replaces the entries of the policies it is given) and one per expert time limit (made once;
+``--expert`` makes it again), and the table shows them all.
 """
 
 from __future__ import annotations
@@ -111,17 +111,16 @@ def main() -> None:
             raise SystemExit(f"dynamic_stage_oracle.py: no checkpoint {ckpt}")
         results[ckpt] = oracle(policy_net(path), SETS, waits)
         args.out.write_text(json.dumps({**saved, "waits": waits.tolist(), "results": results}, indent=1))
-    ceiling = saved.get("expert")
-    if args.expert or ceiling is None or ceiling["time_limit"] != args.expert_time_limit:
-        ceiling = expert(SETS, args.expert_time_limit)
-    args.out.write_text(json.dumps({"waits": waits.tolist(), "results": results, "expert": ceiling}, indent=1))
+    experts = saved.get("experts", {})  # time limit (s, as text) -> the expert's entry
+    if args.expert or f"{args.expert_time_limit:g}" not in experts:
+        experts[f"{args.expert_time_limit:g}"] = expert(SETS, args.expert_time_limit)
+    args.out.write_text(json.dumps({"waits": waits.tolist(), "results": results, "experts": experts}, indent=1))
     lines = ["## Dynamic stage: a wait-then-go oracle (`python benchmarks/dynamic_stage_oracle.py`)", "",
              f"The {len(SETS)} fragments' dynamic validation tasks (one adversarial NPC each). \"go\": the policy "
              "drives from the start at once (what the validation measures). \"wait, then go\": the car first stands "
              f"still 0-{args.max_wait:g} s (0.5 s steps) and a task counts if some wait works, within 300 steps in "
-             f"all. {EXPERT}: `solve_local` (exact knowledge of the NPC, {ceiling['time_limit']:g} s of search per "
-             "task; it may stand and wait) from the start, within the episode's 30 s: what a forward-only car can do "
-             "at least. "
+             f"all. {EXPERT}: `solve_local` (exact knowledge of the NPC, the row's seconds of search per task; it "
+             "may stand and wait) from the start, within the episode's 30 s: what a forward-only car can do at least. "
              f"{platform.machine()}, Python {platform.python_version()}, {date.today()}.", "",
              "| policy | tolerance | tasks | go | wait, then go | median wait of the oracle's successes, s |",
              "|---|---|---:|---:|---:|---:|"]
@@ -132,9 +131,11 @@ def main() -> None:
             any_ = [b for b in best if b is not None]
             median = f"{np.median(any_):.1f}" if any_ else "-"
             lines.append(f"| `{ckpt}` | {name} | {n} | {100 * go / n:.1f} % | {100 * len(any_) / n:.1f} % | {median} |")
-    plans = ceiling["0.3 m / 10 deg"]
-    solved = [d for d in plans if d is not None]
-    lines.append(f"| {EXPERT} | 0.3 m / 10 deg | {len(plans)} | {100 * len(solved) / len(plans):.1f} % | - | - |")
+    for limit, entry in sorted(experts.items(), key=lambda item: float(item[0])):
+        plans = entry["0.3 m / 10 deg"]
+        solved = sum(d is not None for d in plans)
+        share = 100 * solved / len(plans)
+        lines.append(f"| {EXPERT}, {limit} s per task | 0.3 m / 10 deg | {len(plans)} | {share:.1f} % | - | - |")
     table = "\n".join(lines)
     print(table)
     write_section(BENCHMARKS_MD, "dynamic_stage_oracle", table + "\n")

@@ -11,8 +11,9 @@ The paper leaves h open. The default, ``heuristic="map"``, is the turning-aware 
 the static map that A*-CMP uses (``planners.cost_to_go``): it knows from which side the goal must
 be entered, so the search arrives facing the goal, where RL-Steer's goal attempts succeed; a
 successor from which the map says the goal cannot be reached is dropped. ``"euclidean"`` is
-the straight-line distance (on Map1 with the moving-car policy, 18 of 20 tasks vs 13;
-benchmarks/tune_map1.py).
+the straight-line distance: on Map1 with the moving-car policy and the goal cone (pi/4, pi/2)
+it solves 13 of 20 tasks, the map h 18, and the map h without the cone (the defaults) 19
+(benchmarks/tune_map1.py).
 """
 
 from __future__ import annotations
