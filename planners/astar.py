@@ -66,7 +66,10 @@ class POLAMPAStar(Search):
         super().__init__(problem, policy, settings, steer=steer)
         g_max = problem.limits.gamma_max
         self.steering = np.linspace(-g_max, g_max, self.settings.n_steering)
-        self.cost_to_go = CostToGo(self.problem, self.problem.goal) if self.settings.heuristic == "map" else None
+        # the turning-aware part drives forwards only: a car that may reverse gets the map distance
+        forward = self.problem.limits.v_min >= 0
+        self.cost_to_go = (CostToGo(self.problem, self.problem.goal, turning=forward)
+                           if self.settings.heuristic == "map" else None)
 
     def primitives(self, node: int) -> np.ndarray:
         """End poses (k, 5) of the primitives from ``node`` that leave the car free."""

@@ -138,7 +138,8 @@ def heading_field(packed, p, width, height, goal, cell, n_heading, radius, step)
 def state_metres(s, field, field_cell, turns, turns_cell, p):
     """One state's cost-to-go (m; inf where the goal cannot be reached): the cost of ``turns``
     (the least over the 3 x 3 cells around the state, at its heading) when known and not below
-    the map distance ``field``, else the map distance plus ``HOLE`` m."""
+    the map distance ``field``, else the map distance plus ``HOLE`` m; the map distance alone
+    where ``turns`` has no headings (a car that may reverse)."""
     nx, ny = field.shape[0], field.shape[1]
     tx, ty, tk = turns.shape[0], turns.shape[1], turns.shape[2]
     two_pi = 2.0 * math.pi
@@ -146,7 +147,7 @@ def state_metres(s, field, field_cell, turns, turns_cell, p):
     cy = s[1] + p[core.CENTER_OFFSET] * math.sin(s[2])
     fx, fy = int(math.floor(cx / field_cell)), int(math.floor(cy / field_cell))
     flat = field[fx, fy] if 0 <= fx < nx and 0 <= fy < ny else np.inf
-    if not math.isfinite(flat):
+    if not math.isfinite(flat) or tk == 0:
         return flat
     a, b = int(math.floor(s[0] / turns_cell)), int(math.floor(s[1] / turns_cell))
     k = int(math.floor((s[2] % two_pi) / two_pi * tk)) % tk
@@ -167,9 +168,11 @@ def _metres(states, field, field_cell, turns, turns_cell, p, out):
 class CostToGo:
     """The cost-to-go (m) to ``goal`` on ``problem``'s static map, for the car's rear-axle
     states: the turning-aware field on ``cell`` m by 2 pi / ``headings`` cells, the map distance
-    on half that cell."""
+    on half that cell. ``turning=False`` leaves out the turning-aware field, whose arcs drive
+    forwards only (for a car that may reverse, which can enter the goal from either side)."""
 
-    def __init__(self, problem: Problem, goal: np.ndarray, cell: float = 1.0, headings: int = 24) -> None:
+    def __init__(self, problem: Problem, goal: np.ndarray, cell: float = 1.0, headings: int = 24,
+                 turning: bool = True) -> None:
         p, w, h = problem.params, *problem.size
         goal = np.asarray(goal, dtype=np.float64)
         centre = goal[:2] + p[core.CENTER_OFFSET] * np.array([math.cos(goal[2]), math.sin(goal[2])])
@@ -177,8 +180,8 @@ class CostToGo:
         self.field = distance_field(problem.packed, float(w), float(h), float(p[core.HALF_WIDTH]),
                                     self.field_cell, float(centre[0]), float(centre[1]))
         radius = problem.car.wheelbase / math.tan(problem.limits.gamma_max)
-        self.turns = heading_field(problem.packed, p, float(w), float(h), goal, self.cell, int(headings),
-                                   radius, 1.5 * self.cell)
+        self.turns = (heading_field(problem.packed, p, float(w), float(h), goal, self.cell, int(headings), radius,
+                                    1.5 * self.cell) if turning else np.zeros((0, 0, 0)))
 
     def metres(self, states: np.ndarray) -> np.ndarray:
         """Each state's (rows of x, y, heading, ...) cost-to-go in metres; inf: cannot reach the goal."""

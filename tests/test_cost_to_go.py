@@ -92,3 +92,13 @@ def test_polamp_astar_drops_what_the_map_says_cannot_reach_the_goal():
     assert mapped.samples <= 7  # one expansion: the start's primitives
     straight = plan_astar(problem, heuristic="euclidean", max_samples=30, time_limit=120.0)
     assert not straight.success and straight.samples > 7
+
+
+def test_without_turning_it_is_the_map_distance(open_cost):
+    """For a car that may reverse: no turning-aware part, so ahead of the goal and facing away
+    costs what behind it and facing it does (the body centre's grid distance)."""
+    problem, _ = open_cost
+    cost = CostToGo(problem, problem.goal, turning=False)
+    ahead = cost.metres(np.array([GOAL[0] + 10.0, GOAL[1], 0.0]))[0]
+    behind = cost.metres(np.array([GOAL[0] - 10.0, GOAL[1], 0.0]))[0]
+    assert ahead == pytest.approx(10.0, abs=1.0) and behind == pytest.approx(10.0, abs=1.0)
