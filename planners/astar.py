@@ -2,9 +2,10 @@
 
 Expanding a state applies each of ``n_steering`` steering angles, spread over
 [-gamma_max, gamma_max], at speed ``speed`` for ``horizon`` seconds to get the desired end
-poses, and steers to all of them as one batch; arrivals are successors with cost g = time
-driven. States are compared on a grid of ``cell`` metres and ``heading_cell`` radians; a
-successor enters OPEN when it improves its cell's g. f = g + eps * h, h = cost-to-go / speed.
+poses, and steers to all of them as one batch (a car that may reverse, with a policy trained so,
+also gets the same arcs driven backwards); arrivals are successors with cost g = time driven.
+States are compared on a grid of ``cell`` metres and ``heading_cell`` radians; a successor
+enters OPEN when it improves its cell's g. f = g + eps * h, h = cost-to-go / speed.
 The search ends as soon as a goal attempt (from any successor within D) succeeds.
 
 The paper leaves h open. The default, ``heuristic="map"``, is the turning-aware cost-to-go over
@@ -67,16 +68,17 @@ class POLAMPAStar(Search):
         g_max = problem.limits.gamma_max
         self.steering = np.linspace(-g_max, g_max, self.settings.n_steering)
         # the turning-aware part drives forwards only: a car that may reverse gets the map distance
-        forward = self.problem.limits.v_min >= 0
-        self.cost_to_go = (CostToGo(self.problem, self.problem.goal, turning=forward)
+        self.cost_to_go = (CostToGo(self.problem, self.problem.goal, turning=not self.reverse)
                            if self.settings.heuristic == "map" else None)
 
     def primitives(self, node: int) -> np.ndarray:
         """End poses (k, 5) of the primitives from ``node`` that leave the car free."""
         s, origin = self.settings, self.tree.states[node]
-        k = len(self.steering)
+        speeds = [s.speed] + ([-min(s.speed, -self.problem.limits.v_min)] if self.reverse else [])
+        k = len(self.steering) * len(speeds)
         x, y, theta = arc(np.full(k, origin[0]), np.full(k, origin[1]), np.full(k, origin[2]),
-                          np.full(k, s.speed), self.steering, s.horizon, self.problem.car.wheelbase)
+                          np.repeat(speeds, len(self.steering)), np.tile(self.steering, len(speeds)), s.horizon,
+                          self.problem.car.wheelbase)
         ends = np.column_stack([x, y, (theta + math.pi) % (2 * math.pi) - math.pi, np.zeros(k), np.zeros(k)])
         return ends[[self.problem.pose_is_free(e) for e in ends]]
 

@@ -10,6 +10,10 @@ The steer drives forwards and learned to reach states ahead of it, so an extensi
 the end of the circle that leaves the node tangentially towards the sample (heading = node
 heading + twice the bearing), the bearing clipped to ``max_bearing`` and the circle no tighter
 than ``turn_margin`` times the least turning radius; a circle through a box is not steered.
+A car that may reverse (a policy trained with reverse gear) leaves the node backwards when the
+sample lies behind it: the circle then leaves tangentially to the rear, the bearing taken from
+the rear, and the nearest metric counts the smaller of the turns to face the sample or to back
+towards it.
 Measured on open ground, the static-stage policy reaches such 10 m targets in 99-100 % of
 tries, against 16-82 % for a heading drawn near the bearing. With probability ``goal_bias``
 (0 by default, as in the paper) the sample lies in the goal's approach cone (behind the goal,
@@ -90,38 +94,51 @@ class POLAMPRRT(Search):
         delta = target[:2] - tree.states[alive, :2]
         distance = np.hypot(delta[:, 0], delta[:, 1])
         turn = np.abs(wrap_angle(np.arctan2(delta[:, 1], delta[:, 0]) - tree.states[alive, 2]))
+        if self.reverse:
+            turn = np.minimum(turn, math.pi - turn)  # or back towards it
         return alive[np.argsort(distance + s.heading_weight * turn, kind="stable")[:s.n_neighbors]]
 
     def _least_radius(self) -> float:
         car = self.problem.car
         return car.wheelbase / math.tan(self.problem.limits.gamma_max) * self.settings.turn_margin
 
+    def motion(self, origin: np.ndarray, point: np.ndarray) -> tuple[float, float]:
+        """The direction (rad) in which the car leaves ``origin`` towards ``point``: its heading,
+        or the opposite one when it may reverse and ``point`` lies behind it; and the bearing of
+        ``point`` from that direction."""
+        angle = math.atan2(point[1] - origin[1], point[0] - origin[0])
+        bearing = wrap_angle(angle - origin[2])
+        if self.reverse and abs(bearing) > math.pi / 2:
+            return origin[2] + math.pi, wrap_angle(angle - origin[2] - math.pi)
+        return origin[2], bearing
+
     def extend(self, node: int, target: np.ndarray) -> np.ndarray:
         """R_ext (or less, to stop at the sample) along the circle that leaves ``node``
-        tangentially towards ``target``, its turn limited to ``max_bearing`` and its radius to
-        the car's; the target's heading is the circle's at that point."""
+        tangentially towards ``target`` (backwards, for a car that may reverse, when it lies
+        behind), its turn limited to ``max_bearing`` and its radius to the car's; the target's
+        heading is the circle's at that point."""
         origin, s = self.tree.states[node], self.settings
-        delta = target[:2] - origin[:2]
-        bearing = wrap_angle(math.atan2(delta[1], delta[0]) - origin[2])
+        direction, bearing = self.motion(origin, target)
         clipped = min(max(bearing, -s.max_bearing), s.max_bearing)
-        step = min(float(np.hypot(*delta)) if clipped == bearing else s.extend_radius, s.extend_radius)
+        distance = float(np.hypot(*(target[:2] - origin[:2])))
+        step = min(distance if clipped == bearing else s.extend_radius, s.extend_radius)
         step = max(step, 2 * self._least_radius() * abs(math.sin(clipped)), 1.0)
-        direction = origin[2] + clipped
-        return np.array([origin[0] + step * math.cos(direction), origin[1] + step * math.sin(direction),
+        way = direction + clipped
+        return np.array([origin[0] + step * math.cos(way), origin[1] + step * math.sin(way),
                          wrap_angle(origin[2] + 2 * clipped), 0.0, 0.0])
 
     def reachable(self, node: int, target: np.ndarray) -> bool:
         """The tangent circle from ``node`` to ``target`` is wide enough and clear of static boxes."""
         origin = self.tree.states[node]
-        delta = target[:2] - origin[:2]
-        chord, bearing = float(np.hypot(*delta)), wrap_angle(math.atan2(delta[1], delta[0]) - origin[2])
+        direction, bearing = self.motion(origin, target)
+        chord = float(np.hypot(*(target[:2] - origin[:2])))
         if chord < 2 * self._least_radius() * abs(math.sin(bearing)) - 1e-9:
             return False
         n = max(int(chord), 1)
         for k in range(1, n + 1):  # poses on the circle, about 1 m apart, the last one the target
             f = k / n
             along = chord * math.sin(bearing * f) / math.sin(bearing) if abs(bearing) > 1e-9 else chord * f
-            heading = origin[2] + bearing * f
+            heading = direction + bearing * f
             point = origin[:2] + along * np.array([math.cos(heading), math.sin(heading)])
             if not self.problem.pose_is_free(np.array([point[0], point[1], origin[2] + 2 * bearing * f, 0, 0])):
                 return False

@@ -314,6 +314,8 @@ class Search(ABC):
         self.tree = Tree(problem.start)
         # waiting only pays among moving cars; in a static scene it would just revisit states later
         self.wait = settings.wait if len(problem.npcs) else 0.0
+        # a car that may reverse (its policy trained so): the searches' targets lie behind it too
+        self.reverse = self.problem.limits.v_min < 0
         self.samples = 0
         self.rejected: list[str] = []
         self.exhausted = False  # set by a search whose frontier emptied before its sample limit

@@ -94,3 +94,115 @@ def test_polamp_plan_reverse_with_astar_cmp(tmp_path, capsys):
     assert metrics["scene"] == "lot-stalls" and metrics["reverse"] is True and metrics["success"] is True
     trajectory = np.array(json.loads((out / "plan.json").read_text())["trajectory"])
     assert trajectory[:, 4].min() < 0
+
+
+# ------------------------------------------------- the POLAMP planners' reverse targets
+OPEN_REVERSE = dict(config={"reverse": True})
+
+
+@pytest.fixture(scope="module")
+def open_problems():
+    from scenarios.scene import Scene
+
+    scene = Scene("open", (60.0, 40.0))
+    start, goal = [30.0, 20.0, 0.0], [50.0, 20.0, 0.0]
+    return Problem(scene, start, goal, **OPEN_REVERSE), Problem(scene, start, goal)
+
+
+def test_rrt_extends_backwards_to_a_sample_behind_a_car_that_may_reverse(open_problems, reverse_checkpoint):
+    """Hand-worked: from (30, 20) heading 0, a sample 10 m straight behind is reached by backing
+    straight to it; one at (20, 10) lies pi/4 off the rear, so the circle leaving backwards ends
+    R_ext = 10 m away along pi + pi/4 with heading 2 * pi/4 (arc(): dtheta = 2 x the chord's turn).
+    A forward-only car turns towards the same samples instead, at most max_bearing (pi/3)."""
+    from planners.rrt import POLAMPRRT, RRTSettings
+    from scenarios.kinematics import arc
+
+    reverse, forward = open_problems
+    search = POLAMPRRT(reverse, reverse_checkpoint, RRTSettings(max_samples=0))
+    assert search.reverse
+    np.testing.assert_allclose(search.extend(0, np.array([20.0, 20.0, 0.0, 0.0, 0.0])), [20.0, 20.0, 0.0, 0.0, 0.0],
+                               atol=1e-12)
+    target = search.extend(0, np.array([20.0, 10.0, 1.0, 0.0, 0.0]))
+    np.testing.assert_allclose(target[:3], [30 - 10 / np.sqrt(2), 20 - 10 / np.sqrt(2), np.pi / 2], atol=1e-12)
+    # the same pose by the car model: backwards at 1 m/s for the arc's length, steering for its curvature
+    radius = 10 / (2 * np.sin(np.pi / 4))
+    gamma = -np.arctan(reverse.car.wheelbase / radius)
+    x, y, theta = arc(30.0, 20.0, 0.0, -1.0, gamma, radius * np.pi / 2, reverse.car.wheelbase)
+    np.testing.assert_allclose([x, y, theta], target[:3], atol=1e-9)
+    assert search.reachable(0, target)
+    ahead = POLAMPRRT(forward, settings=RRTSettings(max_samples=0)).extend(0, np.array([20.0, 10.0, 1.0, 0, 0]))
+    assert ahead[0] > 30.0 and ahead[2] == pytest.approx(-2 * np.pi / 3)  # bearing -3pi/4 clipped to -pi/3
+
+
+def test_rrt_nearest_counts_the_turn_to_back_towards_a_sample(open_problems, reverse_checkpoint):
+    from planners.rrt import POLAMPRRT, RRTSettings
+    from planners.steer import Segment
+
+    reverse, _ = open_problems
+    search = POLAMPRRT(reverse, reverse_checkpoint, RRTSettings(max_samples=0, n_neighbors=1))
+    # a second node 5 m further from the sample than the root but facing away from it
+    far = np.array([[30.0, 20.0, 0.0, 0.0, 0.0], [35.0, 20.0, np.pi, 0.0, 0.0]])
+    search.tree.add(0, Segment(far, np.zeros((1, 2)), 0, "reached"))
+    sample = np.array([10.0, 20.0, 0.0, 0.0, 0.0])  # behind the root, ahead of the second node
+    assert search.nearest(sample).tolist() == [0]  # both need no turn (the root backs), the root is nearer
+
+
+def test_astar_drives_its_primitives_backwards_too_for_a_car_that_may_reverse(open_problems, reverse_checkpoint):
+    from planners.astar import POLAMPAStar
+
+    reverse, forward = open_problems
+    ends = POLAMPAStar(reverse, reverse_checkpoint).primitives(0)
+    assert len(ends) == 14
+    behind, ahead = ends[ends[:, 0] < 30.0], ends[ends[:, 0] > 30.0]
+    assert len(behind) == 7 and len(ahead) == 7
+    # the straight ones: 2 m/s for 3 s either way (reverse speed capped at the car's -v_min)
+    v_back = min(2.0, -reverse.limits.v_min)
+    assert np.min(behind[:, 0]) == pytest.approx(30.0 - 3.0 * v_back, abs=1e-9)
+    assert sorted(np.round(ahead[:, 2], 9)) == sorted(np.round(-behind[:, 2], 9))  # mirrored headings
+    assert len(POLAMPAStar(forward).primitives(0)) == 7
+
+
+class LatticeSteer:
+    """RLSteer's interface with A*-CMP's local solver (a small budget of expansions, so only near
+    targets) in the policy's place: a steer that reverses wherever its car may, to test the
+    planners' reverse targets without a trained reverse policy."""
+
+    def __init__(self, problem: Problem, expansions: int = 30) -> None:
+        self.problem, self.expansions, self.rollouts = problem, expansions, 0
+
+    def steer(self, starts, first_steps, targets, tolerance=None, max_steps=None):
+        from planners.astar_cmp import solve_local
+        from planners.steer import Segment
+
+        out = []
+        for start, step, target in zip(starts, first_steps, targets):
+            self.rollouts += 1
+            local = solve_local(self.problem, start, int(step), target, tolerance=tolerance or (0.5, np.pi / 18),
+                                time_limit=None, max_samples=self.expansions)
+            if local is None or (max_steps is not None and len(local.controls) > max_steps):
+                out.append(Segment(np.asarray(start, dtype=float)[None], np.zeros((0, 2)), int(step), "timeout"))
+            else:
+                out.append(Segment(local.states, local.controls, int(step), "reached"))
+        return out
+
+    def hold(self, starts, first_steps, seconds):
+        raise AssertionError("no moving cars here: the planners never stand")
+
+
+@pytest.mark.parametrize("planner", ["rrt", "astar"])
+def test_the_planners_back_down_a_corridor_too_narrow_to_turn_in(planner):
+    """A 7 m wide corridor (a forward car needs about 2 x 4.33 m + its width to turn round) and a
+    goal 45 m behind the start, beyond D = 30 m: only a tree grown backwards reaches it. With
+    reverse the plan passes the verifier and backs most of the way; forward only there is none."""
+    from scenarios.scene import Scene
+
+    scene = Scene("corridor", (60.0, 7.0))
+    reverse = Problem(scene, [50.0, 3.5, 0.0], [5.0, 3.5, 0.0], config={"reverse": True})
+    result = plan(reverse, planner, steer=LatticeSteer(reverse), seed=0, max_samples=200)
+    assert result.success, result.message
+    assert not result.message.startswith("reached the goal (1 ")  # the tree grew: no single goal attempt
+    assert verify_trajectory(result.trajectory, reverse).ok
+    v = result.trajectory[:, 4]  # column 4 is v
+    assert -v[v < 0].sum() * reverse.dt > 30.0  # backed further than D
+    forward = Problem(scene, [50.0, 3.5, 0.0], [5.0, 3.5, 0.0])
+    assert not plan(forward, planner, steer=LatticeSteer(forward), seed=0, max_samples=200).success
