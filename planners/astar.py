@@ -89,18 +89,20 @@ class POLAMPAStar(Search):
         # with waiting, the same place later is another state: key it by time in wait-long bins
         return key + (int(step * self.problem.dt // self.wait),) if self.wait > 0 else key
 
-    def _h(self, state: np.ndarray) -> float:
-        """Seconds to the goal at the primitives' speed; inf: the map says it cannot be reached."""
+    def _h(self, states: np.ndarray) -> np.ndarray:
+        """Seconds to the goal at the primitives' speed, per state (rows); inf: the map says it
+        cannot be reached. One call per expansion, for all its arrivals."""
+        states = np.atleast_2d(states)
         if self.cost_to_go is None:
-            metres = math.hypot(*(state[:2] - self.problem.goal[:2]))
+            metres = np.hypot(states[:, 0] - self.problem.goal[0], states[:, 1] - self.problem.goal[1])
         else:
-            metres = float(self.cost_to_go.metres(state)[0])
+            metres = self.cost_to_go.metres(states)
         return metres / self.settings.speed
 
     def _run(self) -> None:
         s, tree = self.settings, self.tree
         best = {self._key(tree.states[0], 0): 0.0}
-        open_list = [(s.epsilon * self._h(tree.states[0]), 0, 0)]
+        open_list = [(s.epsilon * float(self._h(tree.states[0])[0]), 0, 0)]
         expansions = 0
         while open_list and expansions < s.max_samples:
             if self.out_of_time():
@@ -118,17 +120,16 @@ class POLAMPAStar(Search):
             if self.wait > 0:
                 segments += self.steer.hold(tree.states[node][None], [tree.steps[node]], self.wait)
             new = []
-            for segment in segments:
-                if not segment.reached:
-                    continue
+            arrived = [segment for segment in segments if segment.reached]
+            hs = self._h(np.array([segment.end for segment in arrived])) if arrived else []
+            for segment, h in zip(arrived, hs):
                 g = tree.cost[node] + len(segment.controls) * self.problem.dt
                 key = self._key(segment.end, segment.last_step)
-                h = self._h(segment.end)
                 if g < best.get(key, math.inf) and math.isfinite(h):
                     best[key] = g
                     child = tree.add(node, segment, cost=g)
                     new.append(child)
-                    heapq.heappush(open_list, (g + s.epsilon * h, child, child))
+                    heapq.heappush(open_list, (g + s.epsilon * float(h), child, child))
             if new and self.try_goal(new):
                 return
         self.exhausted = not open_list
