@@ -51,10 +51,10 @@ from planners.cost_to_go import CostToGo, state_metres
 from planners.problem import PlanningError, Problem
 from planners.result import PlanResult
 from planners.search import (
+    PlannerSettings,
     is_non_negative,
     is_number,
     is_positive,
-    is_positive_pair,
     is_whole,
     require,
     verify_trajectory,
@@ -69,10 +69,9 @@ _BRAKE = 1.0  # m/s^2: how hard an approach that must match the target's speed s
 
 
 @dataclass
-class CMPSettings:
-    """A*-CMP's settings, checked when made and again when a search starts."""
+class CMPSettings(PlannerSettings):
+    """A*-CMP's settings (the search is deterministic: ``seed`` is taken like the other planners')."""
 
-    tolerance: tuple[float, float] = (0.5, math.pi / 18)  # the plan's goal tolerance (paper: 0.5 m, pi/18)
     max_samples: int = 100000    # N_max: expansions (the time limit usually ends a search first)
     n_steering: int = 7          # steering targets over [-gamma_max, gamma_max]
     accelerations: tuple[float, ...] = (-5.0, 0.0, 5.0)  # m/s^2, each held over a primitive
@@ -94,16 +93,10 @@ class CMPSettings:
     approach_cone: float = math.pi / 3  # ... behind it, heading within this of the goal's
     approach_speeds: tuple[float, ...] = (4.0, 2.0)  # m/s, each with each lookahead
     lookaheads: tuple[float, ...] = (3.0, 5.0, 8.0)  # m, one approach rollout each
-    time_limit: float | None = 60.0  # s of wall time; None for no limit
-    seed: int = 0                # taken like the other planners' (the search is deterministic)
-    progress: bool = False
-
-    def __post_init__(self) -> None:
-        self.check()
 
     def check(self) -> None:
         """Raise a PlanningError naming the first setting out of its range."""
-        require(is_positive_pair(self.tolerance), "tolerance", "(metres, radians), both positive", self.tolerance)
+        super().check()
         require(is_whole(self.max_samples, 0), "max_samples", "a whole number >= 0", self.max_samples)
         require(is_whole(self.n_steering, 1), "n_steering", "a whole number >= 1", self.n_steering)
         require(isinstance(self.accelerations, (tuple, list)) and len(self.accelerations) > 0
@@ -127,10 +120,6 @@ class CMPSettings:
         require(isinstance(self.lookaheads, (tuple, list)) and len(self.lookaheads) > 0
                 and all(is_positive(x) for x in self.lookaheads), "lookaheads",
                 "a non-empty tuple of positive numbers of metres", self.lookaheads)
-        require(self.time_limit is None or is_non_negative(self.time_limit), "time_limit",
-                "a number of seconds >= 0 or None (no limit)", self.time_limit)
-        require(is_whole(self.seed, 0), "seed", "a whole number >= 0", self.seed)
-        require(isinstance(self.progress, bool), "progress", "True or False", self.progress)
 
 
 # ---------------------------------------------------------------------------- kernels

@@ -13,14 +13,13 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numba
 import numpy as np
 
 from planners.problem import PlanningError, Problem
-from planners.search import is_non_negative, is_positive_pair, is_whole, require
+from planners.search import PlannerSettings
 from polamp_env import core
 
 OMPL_VERSION = "1.7.0"  # the wheel whose bindings have control.SST, geometric.RRTXstatic, base.DubinsStateSpace
@@ -62,26 +61,8 @@ def seed_ompl(lib: SimpleNamespace, seed: int) -> None:
     util.setLogLevel(util.LogLevel.LOG_ERROR)
 
 
-@dataclass
-class OMPLSettings:
-    """The settings both OMPL planners have, checked when made and again when a query starts
-    (each planner's settings add theirs and extend ``check``)."""
-
-    tolerance: tuple[float, float] = (0.5, math.pi / 18)  # the plan's goal tolerance (paper: 0.5 m, pi/18)
-    time_limit: float | None = 60.0  # s of wall time; None for no limit
-    seed: int = 0
-    progress: bool = False
-
-    def __post_init__(self) -> None:
-        self.check()
-
-    def check(self) -> None:
-        """Raise a PlanningError naming the first setting out of its range."""
-        require(is_positive_pair(self.tolerance), "tolerance", "(metres, radians), both positive", self.tolerance)
-        require(self.time_limit is None or is_non_negative(self.time_limit), "time_limit",
-                "a number of seconds >= 0 or None (no limit)", self.time_limit)
-        require(is_whole(self.seed, 0), "seed", "a whole number >= 0", self.seed)
-        require(isinstance(self.progress, bool), "progress", "True or False", self.progress)
+class OMPLSettings(PlannerSettings):
+    """The settings both OMPL planners have (each planner's settings add theirs and extend ``check``)."""
 
 
 class OMPLPlanner:

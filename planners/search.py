@@ -223,12 +223,33 @@ def _short(value) -> str:
 
 
 @dataclass
-class SearchSettings:
-    """Shared by both planners (paper, sec. V): D = 30 m, success within 0.5 m and pi/18.
-    Checked when made and again when a search starts (in case a field was changed since)."""
+class PlannerSettings:
+    """What every planner's settings have: the goal tolerance, a wall-time budget, a seed and a
+    progress bar. Checked when made and again when a search starts (in case a field was changed
+    since); each planner's settings add theirs and extend ``check``."""
+
+    tolerance: tuple[float, float] = (0.5, math.pi / 18)  # the plan's goal tolerance (paper: 0.5 m, pi/18)
+    time_limit: float | None = 60.0  # s of wall time; None for no limit
+    seed: int = 0
+    progress: bool = False
+
+    def __post_init__(self) -> None:
+        self.check()
+
+    def check(self) -> None:
+        """Raise a PlanningError naming the first setting out of its range."""
+        require(is_positive_pair(self.tolerance), "tolerance", "(metres, radians), both positive", self.tolerance)
+        require(self.time_limit is None or is_non_negative(self.time_limit), "time_limit",
+                "a number of seconds >= 0 or None (no limit)", self.time_limit)
+        require(is_whole(self.seed, 0), "seed", "a whole number >= 0", self.seed)
+        require(isinstance(self.progress, bool), "progress", "True or False", self.progress)
+
+
+@dataclass
+class SearchSettings(PlannerSettings):
+    """Shared by both planners (paper, sec. V): D = 30 m, success within 0.5 m and pi/18."""
 
     goal_distance: float = 30.0             # D: attempt the goal from states this close
-    tolerance: tuple[float, float] = (0.5, math.pi / 18)
     # an intermediate state is wherever the steer arrives, so it only has to get near its target
     node_tolerance: tuple[float, float] = (1.0, math.radians(20))
     steer_steps: int | None = None           # RL-Steer step limit towards the goal (default: the env's max_steps)
@@ -247,28 +268,19 @@ class SearchSettings:
     # 0-10 s before setting off lifts the static-stage policy from 24 % to 60 % success
     # (benchmarks/dynamic_stage_oracle.py)
     wait: float = 0.0
-    time_limit: float | None = 60.0          # s of wall time; None for no limit
-    seed: int = 0
-    progress: bool = False
-
-    def __post_init__(self) -> None:
-        self.check()
 
     def check(self) -> None:
         """Raise a PlanningError naming the first setting out of its range."""
-        metres_radians = "(metres, radians), both positive"
+        super().check()
         require(is_positive(self.goal_distance), "goal_distance", "a positive number of metres", self.goal_distance)
-        require(is_positive_pair(self.tolerance), "tolerance", metres_radians, self.tolerance)
-        require(is_positive_pair(self.node_tolerance), "node_tolerance", metres_radians, self.node_tolerance)
+        require(is_positive_pair(self.node_tolerance), "node_tolerance", "(metres, radians), both positive",
+                self.node_tolerance)
         require(self.steer_steps is None or is_whole(self.steer_steps, 1), "steer_steps",
                 "a whole number >= 1 or None (the env's max_steps)", self.steer_steps)
         require(is_whole(self.node_steps, 1), "node_steps", "a whole number >= 1", self.node_steps)
         require(self.goal_cone is None or is_positive_pair(self.goal_cone), "goal_cone",
                 "(bearing, heading difference) in radians, both positive, or None (no cone)", self.goal_cone)
         require(is_non_negative(self.wait), "wait", "a number of seconds >= 0 (0: never stand still)", self.wait)
-        require(self.time_limit is None or is_non_negative(self.time_limit), "time_limit",
-                "a number of seconds >= 0 or None (no limit)", self.time_limit)
-        require(is_whole(self.seed, 0), "seed", "a whole number >= 0", self.seed)
 
 
 def check_steer(steer: Steer) -> None:
