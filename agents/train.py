@@ -36,13 +36,14 @@ import numpy as np
 import torch
 from stable_baselines3 import DDPG, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import ConstantSchedule
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 from tqdm.auto import tqdm
 
 from agents.evaluate import Evaluation, evaluate, sb3_policy
+from agents.imitation import BCRegulariser, load_demos
 from agents.policy import load_policy, stamp_env_config
 from polamp_env.batched import BatchedParkingEnv
 from polamp_env.config import POLICY_KEYS
@@ -209,6 +210,11 @@ class TrainSettings:
     # the policy it starts from (a behaviour-cloned actor on a critic trained for another policy
     # collapsed to 0 % within 0.5M steps of PPO: docs/training/levers.md)
     critic_warmup: int = 0
+    # PPO only: a demonstrations file (``polamp imitate``'s demos.npz) to keep cloning during PPO,
+    # ``bc_steps`` Adam steps of the cloning loss (batches of ``batch_size``) after each rollout,
+    # at PPO's learning rate (``agents.imitation.BCRegulariser``); 0: none
+    bc_demos: str | None = None
+    bc_steps: int = 0
     # each stage starts its tolerance schedule at the step with this distance (m; None: the first,
     # 1.0 m). A policy that already reaches 0.3 m (the static stage's) loses that precision while
     # a stage trains at 1.0 m and never passes the gate to tighten (docs/training/levers.md)
@@ -226,9 +232,16 @@ class TrainSettings:
         """Refuse an unknown algorithm, or a PPO-only option on DDPG, before a run folder is made."""
         if self.algo not in ALGOS:
             raise ValueError(f"unknown algo {self.algo!r}: use {' or '.join(ALGOS)}")
+        if (self.bc_demos is None) != (self.bc_steps == 0) or self.bc_steps < 0:
+            raise ValueError(f"behaviour cloning during PPO needs both bc_demos (a file) and bc_steps >= 1, "
+                             f"got {self.bc_demos!r} and {self.bc_steps}")
+        if self.bc_demos is not None and not Path(self.bc_demos).is_file():
+            raise ValueError(f"bc_demos: no such file {self.bc_demos}")
         if self.algo == "ddpg":
             if self.critic_warmup:
                 raise ValueError("critic_warmup freezes PPO's actor; DDPG has no such option (set it to 0)")
+            if self.bc_steps:
+                raise ValueError("bc_demos and bc_steps clone PPO's Gaussian mean; DDPG has no such option")
             if not (self.buffer_size > 0 and self.gradient_steps > 0 and self.learning_starts >= 0
                     and self.action_noise >= 0 and 0 < self.tau <= 1):
                 raise ValueError("DDPG needs buffer_size > 0, gradient_steps > 0, learning_starts >= 0, "
@@ -424,7 +437,7 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
                  "stages": [], "settings": {k: v for k, v in vars(settings).items()}}
     # what defines the run's tasks and env stays as the run began: a resume may leave it out
     saved, defaults = state["settings"], TrainSettings()
-    for key in ("goal_bearing", "extra", "start_tolerance", "algo", "orientation"):
+    for key in ("goal_bearing", "extra", "start_tolerance", "algo", "orientation", "bc_demos", "bc_steps"):
         if key not in saved and key not in LEGACY_SETTINGS:
             continue
         was = saved.get(key, LEGACY_SETTINGS.get(key))
@@ -442,7 +455,13 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
         state["tolerance"] = first
     if run_init_steps(state):
         log(f"{run} continues a checkpoint trained {state['init_steps']:,} steps before it")
-    model = None
+    model, cloning = None, None
+    if settings.bc_demos is not None:
+        if state.setdefault("bc_demos_sha256", file_sha256(settings.bc_demos)) != file_sha256(settings.bc_demos):
+            raise ValueError(f"{settings.bc_demos} is not the demonstrations file {run} was started with "
+                             "(its sha256 differs). Start a new run folder to change it.")
+        cloning = BCRegulariser(*load_demos(settings.bc_demos), settings.bc_steps, settings.batch_size,
+                                seed=settings.seed)
     while state["stage"] < len(names):
         current = stage(names[state["stage"]], settings.n_empty_tasks, settings.goal_bearing)
         tolerance = tolerances[state["tolerance"]]
@@ -477,8 +496,12 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
             for p in frozen:
                 p.requires_grad_(True)
             state.setdefault("critic_warmup", int(model.num_timesteps))
+        callbacks = [_Progress(settings.eval_every, f"{current.name} tol {tolerance[0]:g} m")]
+        if cloning is not None:
+            cloning.learning_rate = rate
+            callbacks.append(cloning)
         model.learn(settings.eval_every, reset_num_timesteps=False, tb_log_name=settings.algo,
-                    callback=_Progress(settings.eval_every, f"{current.name} tol {tolerance[0]:g} m"))
+                    callback=CallbackList(callbacks))
         state["timesteps"] = int(model.num_timesteps)
         result = validate(model, current, settings, tolerance)
         at_last_step = state["tolerance"] == len(tolerances) - 1

@@ -49,7 +49,8 @@ def _train(args: argparse.Namespace) -> int:
                              critic_warmup=args.critic_warmup, start_tolerance=args.start_tolerance,
                              algo=args.algo, orientation=not args.no_orientation, buffer_size=args.buffer_size,
                              learning_starts=args.learning_starts, gradient_steps=args.gradient_steps,
-                             action_noise=args.action_noise)
+                             action_noise=args.action_noise,
+                             bc_demos=None if args.bc_demos is None else str(args.bc_demos), bc_steps=args.bc_steps)
     if args.seeds is None:
         if args.backend != "local" or args.ray_address is not None:
             print("polamp train: --backend and --ray-address go with --seeds (one run folder per seed)",
@@ -256,6 +257,10 @@ def main(argv: list[str] | None = None) -> int:
                        help="start a new run from this checkpoint (its observation may be a prefix of the run's)")
     train.add_argument("--critic-warmup", type=int, default=0,
                        help="steps at the start of a new run that train only the critic (after --init-from)")
+    train.add_argument("--bc-demos", type=Path, default=None,
+                       help="PPO: keep cloning these demonstrations (polamp imitate's demos.npz) during training")
+    train.add_argument("--bc-steps", type=int, default=0,
+                       help="PPO with --bc-demos: cloning steps (batches of --batch-size) before each rollout")
     train.add_argument("--start-tolerance", type=float, default=None,
                        help="start each stage's tolerance schedule at this distance, m (1, 0.6, 0.45 or 0.3; "
                             "default: 1)")

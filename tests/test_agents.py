@@ -133,6 +133,27 @@ def test_start_tolerance_starts_the_schedule_there(tmp_path):
               log=lambda *a: None)
 
 
+def test_cloning_during_training_is_part_of_the_run(tmp_path):
+    """--bc-demos: the run records the demonstrations' sha256, and a resume with another file (or
+    none) is refused rather than mixed into the same run."""
+    from agents.train import file_sha256
+
+    rng = np.random.default_rng(0)
+    demos = tmp_path / "demos.npz"
+    np.savez(demos, obs=rng.uniform(-1, 1, (64, 49)).astype(np.float32), actions=np.zeros((64, 2), np.float32))
+    settings = TrainSettings(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512,
+                             stages=("empty",), n_empty_tasks=200, bc_demos=str(demos), bc_steps=2)
+    state = train(tmp_path / "run", settings, log=lambda *a: None)
+    assert state["bc_demos_sha256"] == file_sha256(demos) and state["settings"]["bc_steps"] == 2
+    other = tmp_path / "other.npz"
+    np.savez(other, obs=np.ones((64, 49), np.float32), actions=np.zeros((64, 2), np.float32))
+    with pytest.raises(ValueError, match="bc_demos"):
+        train(tmp_path / "run", TrainSettings(**{**vars(settings), "bc_demos": str(other)}), log=lambda *a: None)
+    np.savez(demos, obs=np.ones((64, 49), np.float32), actions=np.zeros((64, 2), np.float32))  # same name
+    with pytest.raises(ValueError, match="sha256 differs"):
+        train(tmp_path / "run", TrainSettings(**{**vars(settings), "stage_budget": 1024}), log=lambda *a: None)
+
+
 def test_a_checkpoint_carries_the_env_it_was_trained_in(tmp_path):
     """A run with the predictive lidar (an observation of 3 x 39 + 10 = 127 that its size alone
     cannot explain) saves checkpoints that record it; the shipped copy keeps it; the planners

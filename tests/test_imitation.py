@@ -82,3 +82,42 @@ def test_a_frozen_actor_leaves_the_policy_as_it_was_while_the_critic_learns():
     model.learn(256)
     assert all(torch.equal(a, p) for a, p in zip(actor, actor_parameters(model)))
     assert not all(torch.equal(c, p) for c, p in zip(critic, model.policy.value_net.parameters()))
+
+
+def test_cloning_during_ppo_pulls_the_policy_mean_to_the_expert():
+    """PPO with ``BCRegulariser`` (learning rate 0 for PPO's own update, so only the cloning moves
+    the actor) must fit a constant expert action."""
+    from agents.imitation import BCRegulariser
+
+    model = PPO("MlpPolicy", PolampVecEnv(BatchedParkingEnv(4, {})), n_steps=16, batch_size=64, seed=0,
+                device="cpu", learning_rate=0.0, policy_kwargs={"net_arch": [32]})
+    rng = np.random.default_rng(1)
+    obs = rng.uniform(-1, 1, (500, 49)).astype(np.float32)
+    actions = np.tile(np.array([[0.6, -0.4]], np.float32), (500, 1))
+    before, _ = model.predict(obs[:100], deterministic=True)
+    assert np.abs(before - actions[:100]).mean() > 0.3
+    cloning = BCRegulariser(obs, actions, steps=20, batch_size=64, learning_rate=1e-2, seed=0)
+    model.learn(64 * 10, callback=cloning)  # 10 rollouts of 64 steps: 200 cloning steps
+    predicted, _ = model.predict(obs[:100], deterministic=True)
+    assert np.abs(predicted - actions[:100]).mean() < 0.03
+
+
+def test_cloning_during_ppo_refuses_mismatched_demonstrations_and_bad_settings(tmp_path):
+    from agents.imitation import BCRegulariser
+    from agents.train import TrainSettings
+
+    model = PPO("MlpPolicy", PolampVecEnv(BatchedParkingEnv(2, {})), n_steps=8, batch_size=16, device="cpu")
+    with pytest.raises(ValueError, match="observations must be"):
+        model.learn(16, callback=BCRegulariser(np.zeros((10, 48)), np.zeros((10, 2)), steps=1))
+    with pytest.raises(ValueError, match="steps and batch size"):
+        BCRegulariser(np.zeros((10, 49)), np.zeros((10, 2)), steps=0)
+    with pytest.raises(ValueError, match="needs both bc_demos"):
+        TrainSettings(bc_steps=4).check()
+    with pytest.raises(ValueError, match="needs both bc_demos"):
+        TrainSettings(bc_demos=str(tmp_path / "demos.npz")).check()
+    with pytest.raises(ValueError, match="no such file"):
+        TrainSettings(bc_demos=str(tmp_path / "demos.npz"), bc_steps=4).check()
+    np.savez(tmp_path / "demos.npz", obs=np.zeros((3, 49)), actions=np.zeros((3, 2)))
+    TrainSettings(bc_demos=str(tmp_path / "demos.npz"), bc_steps=4).check()
+    with pytest.raises(ValueError, match="DDPG has no such option"):
+        TrainSettings(algo="ddpg", bc_demos=str(tmp_path / "demos.npz"), bc_steps=4).check()
