@@ -140,7 +140,7 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
     "traffic", the one-NPC stage with half its episodes among 1-11 moving cars (the dynamic
     maps' generator); and "queries", the traffic stage with a quarter of its episodes drawn
     from the planners' logged queries. The moving-car stages are validated on the same one-NPC
-    sets and also report the traffic and planner-query validation sets. "reverse-near" and
+    sets and also report the traffic, planner-query and static validation sets. "reverse-near" and
     "reverse" drive with reverse gear on empty maps (``reverse_stage``), goals all around: near
     ones, then near and far ones."""
     if name == "reverse-near":
@@ -158,7 +158,9 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
         return Stage("static", [f"fragment{k}-train" for k in frags], [f"fragment{k}-val" for k in frags], 0.90)
     one_npc = [f"fragment{k}-dyn-train" for k in frags]
     validation = [f"fragment{k}-dyn-val" for k in frags]
-    report = {"traffic": [f"fragment{k}-traffic-val" for k in frags], "queries": QUERY_VALIDATION}
+    # the static stage's validation too: the moving-car stages must not unlearn it (target 95 %)
+    report = {"traffic": [f"fragment{k}-traffic-val" for k in frags], "queries": QUERY_VALIDATION,
+              "static": [f"fragment{k}-val" for k in frags]}
     traffic = [f"fragment{k}-traffic-train" for k in frags] * TRAFFIC_WEIGHT
     if name == "dynamic":
         return Stage("dynamic", one_npc, validation, 0.85, report=report)
