@@ -90,8 +90,8 @@ class BCRegulariser(BaseCallback):
         self.optimiser = None
 
     def _on_training_start(self) -> None:
-        self.x, self.y = check_demos(self.model, self.obs, self.actions)
-        if self.optimiser is None:
+        if self.optimiser is None:  # the first learn call: check and convert the demonstrations once
+            self.x, self.y = check_demos(self.model, self.obs, self.actions)
             self.optimiser = torch.optim.Adam(self.model.policy.parameters(), lr=self.learning_rate)
 
     def _on_step(self) -> bool:

@@ -213,7 +213,7 @@ class TrainSettings:
     # collapsed to 0 % within 0.5M steps of PPO: docs/training/levers.md)
     critic_warmup: int = 0
     # PPO only: a demonstrations file (``polamp imitate``'s demos.npz) to keep cloning during PPO,
-    # ``bc_steps`` Adam steps of the cloning loss (batches of ``batch_size``) after each rollout,
+    # ``bc_steps`` Adam steps of the cloning loss (batches of ``batch_size``) before each rollout,
     # at PPO's learning rate (``agents.imitation.BCRegulariser``); 0: none
     bc_demos: str | None = None
     bc_steps: int = 0
@@ -459,7 +459,8 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
         log(f"{run} continues a checkpoint trained {state['init_steps']:,} steps before it")
     model, cloning = None, None
     if settings.bc_demos is not None:
-        if state.setdefault("bc_demos_sha256", file_sha256(settings.bc_demos)) != file_sha256(settings.bc_demos):
+        sha = file_sha256(settings.bc_demos)
+        if state.setdefault("bc_demos_sha256", sha) != sha:
             raise ValueError(f"{settings.bc_demos} is not the demonstrations file {run} was started with "
                              "(its sha256 differs). Start a new run folder to change it.")
         cloning = BCRegulariser(*load_demos(settings.bc_demos), settings.bc_steps, settings.batch_size,
