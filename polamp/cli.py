@@ -96,10 +96,12 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _curves(args: argparse.Namespace) -> int:
-    from agents.curves import plot_curves
+    from agents.curves import plot_curves, plot_lineage
 
     runs = dict(item.split("=", 1) if "=" in item else (Path(item).name, item) for item in args.runs)
-    print(plot_curves(runs, args.out, args.max_steps))
+    if args.lineage and args.max_steps is not None:
+        raise SystemExit("polamp curves: --lineage draws every segment in full; leave out --max-steps")
+    print(plot_lineage(runs, args.out) if args.lineage else plot_curves(runs, args.out, args.max_steps))
     return 0
 
 
@@ -302,6 +304,8 @@ def main(argv: list[str] | None = None) -> int:
     curves.add_argument("runs", nargs="+", help="run folders, optionally as label=folder")
     curves.add_argument("--out", type=Path, default=Path("curves.png"))
     curves.add_argument("--max-steps", type=float, default=None, help="cut every run at this many steps")
+    curves.add_argument("--lineage", action="store_true",
+                        help="the runs are one campaign's segments, in order: draw every validation set along it")
     curves.set_defaults(handler=_curves)
 
     imit = sub.add_parser("imitate", help="behaviour-clone the policy from A*-CMP's demonstrations (then fine-tune "
