@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from planning import command_flags, fmt, summarise, sweep, sweep_parser
+from planning import command_flags, fmt, policy_note, summarise, sweep, sweep_parser
 from report import ROOT, machine_line, shown, write_section
 from static_maps import cmp_note, selection
 
@@ -79,7 +79,8 @@ def main() -> None:
     write_section(args.out, name, (
         f"## Planning among moving cars (`{cmd}`)\n\n"
         f"{args.tasks} tasks per point, {runs}; time limit {args.time_limit:g} s; target: SR >= 92 % up to 50 NPCs."
-        f"{cmp_note(rows)} Figure: `{shown(args.figure)}`. {machine_line()}.{partial}\n\n{table}\n"))
+        f"{cmp_note(rows)}{policy_note(rows, args.checkpoint)} Figure: `{shown(args.figure)}`. "
+        f"{machine_line()}.{partial}\n\n{table}\n"))
 
 
 def _figure(curves: dict, path: Path) -> None:

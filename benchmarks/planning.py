@@ -47,7 +47,7 @@ from planners import (
     uses_policy,
 )
 from polamp.ray_backend import BACKENDS, RayMissing, completed, connect, plan_query_task, require_ray
-from report import BENCHMARKS_MD, ROOT
+from report import BENCHMARKS_MD, ROOT, shown
 
 DEFAULT_TIME_LIMIT = 60.0
 QUERY_KEYS = ("planner", "scene", "task", "seed")
@@ -105,6 +105,14 @@ def scene_sha(scene: str) -> str:
 @functools.cache
 def _legacy_scene_sha(scene: str) -> str:
     return LEGACY_SCENE_SHA.get(scenarios.source(scene).name.split(".json")[0]) or scene_sha(scene)
+
+
+def policy_note(rows: list[dict], checkpoint: str | Path | None) -> str:
+    """A caption's sentence naming the policy that the table's POLAMP rows steered with (its
+    file and sha256), or nothing when no planner of ``rows`` steers with one."""
+    if not any(steers_with_policy(r["planner"]) for r in rows):
+        return ""
+    return f" Policy: `{shown(checkpoint_path(checkpoint))}` (sha256 {checkpoint_id(checkpoint)})."
 
 
 def made_with(checkpoint: str | Path | None, time_limit: float, settings: dict | None = None) -> dict:

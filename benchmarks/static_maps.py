@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 
-from planning import command_flags, fmt, summarise, sweep, sweep_parser
+from planning import command_flags, fmt, policy_note, summarise, sweep, sweep_parser
 from report import ROOT, machine_line, write_section
 
 MAPS = ("map1", "map2", "map3")
@@ -106,7 +106,8 @@ def main() -> None:
         f"## Planning on the static maps (`{cmd}`)\n\n"
         f"{args.tasks} tasks per map, {runs}; time limit {args.time_limit:g} s; TTR and samples average the "
         f"successes, runtimes all queries; targets: SR >= 95 % on every map, median runtime <= 2 s. "
-        f"Forward-feasible: a forward path exists (`benchmarks/forward_feasibility.py`).{extra} "
+        f"Forward-feasible: a forward path exists (`benchmarks/forward_feasibility.py`).{extra}"
+        f"{policy_note(rows, args.checkpoint)} "
         f"{machine_line()}.{partial}\n\n{table}\n"))
 
 

@@ -237,3 +237,15 @@ def test_the_tuning_benchmark_tabulates_each_variants_own_file(planning, tmp_pat
     write_rows(tmp_path / f"bias0.2-{tag}.jsonl", rows({}))  # rows of other settings under this variant
     out = run_tune("--variants", "bias0.2", *flags)
     assert out.returncode != 0 and "other settings" in out.stderr
+
+
+def test_a_table_names_the_policy_its_polamp_rows_steered_with(planning):
+    import hashlib
+
+    from agents.policy import DYNAMIC, STATIC
+
+    sha = hashlib.sha256(DYNAMIC.read_bytes()).hexdigest()[:16]
+    assert planning.policy_note([{"planner": "rrt-dwa"}, {"planner": "rrt"}], None) == (
+        f" Policy: `agents/checkpoints/{DYNAMIC.name}` (sha256 {sha}).")
+    assert hashlib.sha256(STATIC.read_bytes()).hexdigest()[:16] in planning.policy_note([{"planner": "astar"}], STATIC)
+    assert planning.policy_note([{"planner": "rrt-dwa"}, {"planner": "astar-cmp"}], None) == ""  # no policy steers
