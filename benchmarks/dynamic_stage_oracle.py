@@ -16,9 +16,10 @@ task). What it solves a forward-only car can solve; what it misses may still be 
     python benchmarks/dynamic_stage_oracle.py [--checkpoint agents/checkpoints/polamp_ppo_dynamic.zip ...]
         [--expert-time-limit 10]
 
-Results accumulate in benchmarks/results/dynamic_stage_oracle.json, one entry per policy (a run
-replaces the entries of the policies it is given) and one per expert time limit (made once;
-``--expert`` makes it again), and the table shows them all.
+Results accumulate in benchmarks/results/dynamic_stage_oracle.json, one entry per policy file,
+named by its path and the first 16 hex digits of its sha256 (a run replaces the entries of the
+files it is given; a file retrained under the old name is another entry), and one per expert
+time limit (made once; ``--expert`` makes it again), and the table shows them all.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ import scenarios
 from planners import Problem, env_config_for, policy_net
 from planners.astar_cmp import solve_local
 from planners.steer import RLSteer
+from planning import checkpoint_id
 from report import BENCHMARKS_MD, ROOT, write_section
 
 SETS = [f"fragment{k}-dyn-val" for k in range(12)]
@@ -109,7 +111,7 @@ def main() -> None:
         path = Path(ckpt) if Path(ckpt).exists() else ROOT / ckpt
         if not path.exists():
             raise SystemExit(f"dynamic_stage_oracle.py: no checkpoint {ckpt}")
-        results[ckpt] = oracle(policy_net(path), SETS, waits)
+        results[f"{ckpt} (sha256 {checkpoint_id(path)})"] = oracle(policy_net(path), SETS, waits)
         args.out.write_text(json.dumps({**saved, "waits": waits.tolist(), "results": results}, indent=1))
     experts = saved.get("experts", {})  # time limit (s, as text) -> the expert's entry
     if args.expert or f"{args.expert_time_limit:g}" not in experts:
@@ -130,7 +132,9 @@ def main() -> None:
             go = sum(b == 0.0 for b in best)
             any_ = [b for b in best if b is not None]
             median = f"{np.median(any_):.1f}" if any_ else "-"
-            lines.append(f"| `{ckpt}` | {name} | {n} | {100 * go / n:.1f} % | {100 * len(any_) / n:.1f} % | {median} |")
+            file, _, sha = ckpt.partition(" (")
+            shown = f"`{file}`" + (f" ({sha}" if sha else "")
+            lines.append(f"| {shown} | {name} | {n} | {100 * go / n:.1f} % | {100 * len(any_) / n:.1f} % | {median} |")
     for limit, entry in sorted(experts.items(), key=lambda item: float(item[0])):
         plans = entry["0.3 m / 10 deg"]
         solved = sum(d is not None for d in plans)
