@@ -16,9 +16,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCHMARKS = ROOT / "benchmarks"
-# fast, deterministic queries: A*-CMP's search and RRT's seeded tree end well before the limit
+# fast, deterministic queries: A*-CMP's search and RRT's seeded tree end well before the limit (Map1's
+# task 5, which the default policy solves in 0.1 s at every seed of static_maps.py)
 QUERIES = [{"planner": "astar-cmp", "scene": "map1", "task": t, "seed": 0} for t in (0, 1)] + \
-          [{"planner": "rrt", "scene": "map1", "task": 0, "seed": s} for s in (0, 1)]
+          [{"planner": "rrt", "scene": "map1", "task": 5, "seed": s} for s in (0, 1)]
 
 
 @pytest.fixture(scope="module")
