@@ -56,12 +56,7 @@ def plot_curves(runs: dict[str, str | Path], out: str | Path, max_steps: float |
     ax_r.set_ylabel("training episode return")
     ax_r.set_xlabel("environment steps (millions)")
     ax_r.legend(fontsize=7)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, out)
 
 
 def lineage_points(segments: dict[str, str | Path]) -> tuple[dict[str, list[tuple[float, float]]], list[int]]:
@@ -114,6 +109,11 @@ def plot_lineage(segments: dict[str, str | Path], out: str | Path, window: int =
     ax.set_xlabel("environment steps along the lineage (millions)")
     ax.set_ylabel("validation success at 0.3 m / 10 deg (%)")
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(0, 0.9))
+    return _save(fig, out)
+
+
+def _save(fig, out: str | Path) -> Path:
+    """Write a figure as a PNG (its folder made if missing) and free it."""
     fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
