@@ -21,21 +21,12 @@ import numpy as np
 import scenarios
 from planners import Problem, plan
 from planners.lattice import forward_path_exists
+from planners.result import gear_changes
 from planners.search import verify_trajectory
 from scenarios.lots import KINDS
 
 RESULTS = Path(__file__).resolve().parent / "results" / "lot_stalls.json"
 RUNS = {"astar-cmp": None, "astar-cmp+reverse": {"reverse": True}}
-
-
-def gear_changes(v: np.ndarray) -> tuple[int, int]:
-    """(gear changes, those without a stop): how often the speed's sign flips between moving rows,
-    and how many of those flips jump from one row to the next with no row at v = 0 between
-    (what the issue's gear check in the verifier will refuse)."""
-    signs = np.sign(np.where(np.abs(v) < 1e-9, 0.0, v))
-    moving = np.flatnonzero(signs)
-    flips = np.flatnonzero(np.diff(signs[moving]))
-    return len(flips), int(np.count_nonzero(moving[flips + 1] - moving[flips] == 1))
 
 
 def main() -> None:
@@ -64,7 +55,7 @@ def main() -> None:
             if result.metrics()["success"]:
                 traj = result.trajectory
                 entry["verified"] = bool(verify_trajectory(traj, problem))
-                entry["gear_changes"], entry["gear_changes_without_stop"] = gear_changes(traj[:, 4])
+                entry["gear_changes"] = gear_changes(traj)
                 entry["min_speed"] = round(float(traj[:, 4].min()), 3)
             row[name] = entry
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -39,9 +39,9 @@ from planners import (
     PlanningError,
     Problem,
     check_policy,
-    env_config_for,
     plan,
     policy_net,
+    problem_config,
     settings_for,
     steers_with_policy,
     uses_policy,
@@ -115,10 +115,12 @@ def policy_note(rows: list[dict], checkpoint: str | Path | None) -> str:
     return f" Policy: `{shown(checkpoint_path(checkpoint))}` (sha256 {checkpoint_id(checkpoint)})."
 
 
-def made_with(checkpoint: str | Path | None, time_limit: float, settings: dict | None = None) -> dict:
-    """The fields of a row that say what made it: they change the results, so they are in the key."""
+def made_with(checkpoint: str | Path | None, time_limit: float, settings: dict | None = None,
+              reverse: bool = False) -> dict:
+    """The fields of a row that say what made it: they change the results, so they are in the key
+    (``reverse``: the car may drive backwards, the env's ``reverse: True``)."""
     return {"checkpoint": checkpoint_id(checkpoint), "time_limit": float(time_limit),
-            "settings": dict(sorted((settings or {}).items()))}
+            "settings": dict(sorted((settings or {}).items())), "reverse": bool(reverse)}
 
 
 def planner_sha(planner: str, settings: dict) -> str:
@@ -134,7 +136,7 @@ def _made(row: dict) -> tuple:
     a policy: a classical baseline's rows hold whichever default the sweep had, and stay valid
     when it changes), the time limit and the settings."""
     checkpoint = row["checkpoint"] if steers_with_policy(row["planner"]) else None
-    return checkpoint, row["time_limit"], json.dumps(row["settings"], sort_keys=True)
+    return checkpoint, row["time_limit"], json.dumps(row["settings"], sort_keys=True), row["reverse"]
 
 
 def _key(row: dict) -> tuple:
@@ -143,7 +145,8 @@ def _key(row: dict) -> tuple:
 
 def _describe(row: dict) -> str:
     settings = f", planner settings {json.dumps(row['settings'])}" if row["settings"] else ""
-    return f"checkpoint sha256 {row['checkpoint']}, time limit {row['time_limit']:g} s{settings}"
+    gear = ", reverse gear" if row["reverse"] else ""
+    return f"checkpoint sha256 {row['checkpoint']}, time limit {row['time_limit']:g} s{settings}{gear}"
 
 
 def read_rows(path: Path) -> list[dict]:
@@ -178,6 +181,7 @@ def _load(path: Path) -> tuple[list[dict], int | None]:
             row.setdefault("checkpoint", _legacy_id())
             row.setdefault("time_limit", DEFAULT_TIME_LIMIT)
             row.setdefault("settings", {})
+            row.setdefault("reverse", False)  # rows of before reverse gear was planned drove forward only
             if "scene_sha" not in row:
                 row["scene_sha"] = _legacy_scene_sha(row["scene"])
             rows.append(row)
@@ -187,18 +191,18 @@ def _load(path: Path) -> tuple[list[dict], int | None]:
 
 def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None, time_limit: float,
               run: bool = True, shard: tuple[int, int] = (0, 1), settings: dict | None = None,
-              backend: str = "local", ray_address: str | None = None) -> list[dict]:
+              backend: str = "local", ray_address: str | None = None, reverse: bool = False) -> list[dict]:
     """Each query: planner, scene, task, seed (plus any label keys). Returns the rows done
     (all of them unless ``run`` is False, which only reads what earlier runs wrote); refuses
-    (ResultsError) a results file that holds rows made with another checkpoint, time limit or
-    planner ``settings``. ``backend`` "ray" plans each query as a Ray task (on a local instance,
-    or the cluster at ``ray_address``); only that differs: the rows are written, keyed and
-    resumed here alike, in the order they finish."""
+    (ResultsError) a results file that holds rows made with another checkpoint, time limit,
+    planner ``settings`` or gear (``reverse``: the car may drive backwards). ``backend`` "ray"
+    plans each query as a Ray task (on a local instance, or the cluster at ``ray_address``); only
+    that differs: the rows are written, keyed and resumed here alike, in the order they finish."""
     settings = dict(settings or {})
     if {"seed", "time_limit"} & set(settings):
         raise PlanningError("the sweep sets seed and time_limit itself; leave them out of the planner settings")
     given = _settings_per_planner(sorted({q["planner"] for q in queries}), settings, time_limit)
-    made = made_with(checkpoint, time_limit, settings)
+    made = made_with(checkpoint, time_limit, settings, reverse)
     full = {p: planner_sha(p, given[p]) for p in given}
     queries = [{**q, "scene_sha": scene_sha(q["scene"]), "planner_sha": full[q["planner"]]} for q in queries]
     rows, torn = _load(results)
@@ -235,9 +239,11 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
     todo = [q for i, (q, k) in enumerate(zip(queries, keys)) if run and k not in done and i % shard[1] == shard[0]]
     if todo:
         # a checkpoint that is no polamp policy, or of another algorithm than a planner's, is refused before planning
+        # and so is reverse gear for a planner that drives forward only, or a policy of the other gear
         policy = _policy(checkpoint, made["checkpoint"])
         for planner in sorted({q["planner"] for q in todo}):
             check_policy(planner, policy)
+            problem_config(planner, policy, reverse)
         _mend(results, torn)
         with results.open("a") as out:
             bar = tqdm(total=len(todo), desc=f"plans ({len(done)} done before)", unit="plan")
@@ -258,11 +264,18 @@ def plan_query(query: dict, checkpoint: str | Path | bytes | None, time_limit: f
     the query's planner's own; ``made`` is ``made_with``'s; a checkpoint may come as the file's
     bytes (the Ray backend ships it so, so that a cluster's nodes need not hold the file)."""
     policy = _policy(checkpoint, made["checkpoint"])
-    where = (query["scene"], query["task"], made["checkpoint"])
+    config = problem_config(query["planner"], policy, made["reverse"])
+    config_key = json.dumps(config, sort_keys=True)
+    where = (query["scene"], query["task"], made["checkpoint"], config_key)
     if where not in _PROBLEM:
         _PROBLEM.clear()  # one scene's tables at a time
-        _PROBLEM[where] = Problem.from_scene(query["scene"], query["task"], config=env_config_for(policy))
+        _PROBLEM[where] = Problem.from_scene(query["scene"], query["task"], config=config)
     mine = policy if uses_policy(query["planner"]) else None  # the classical baselines refuse one
+    if (query["planner"], config_key) not in _WARM:
+        # numba compiles a kernel at its first call (a minute and more on a cold cache): a first plan, thrown
+        # away, does that here, or the first query of a process would spend its time limit compiling
+        plan(_PROBLEM[where], query["planner"], mine, seed=query["seed"], time_limit=WARM_UP_S, **settings)
+        _WARM.add((query["planner"], config_key))
     result = plan(_PROBLEM[where], query["planner"], mine, seed=query["seed"], time_limit=time_limit, **settings)
     metrics = result.metrics()
     return {**query, "planner_name": metrics.pop("planner"), **metrics, **made}
@@ -272,6 +285,8 @@ def plan_query(query: dict, checkpoint: str | Path | bytes | None, time_limit: f
 # (by sha256: a retrained file under the old name is loaded anew) and the problem of one query's scene
 _POLICY: dict[str, object] = {}
 _PROBLEM: dict[tuple, Problem] = {}
+_WARM: set[tuple[str, str]] = set()  # (planner, env config) pairs planned once in this process
+WARM_UP_S = 2.0  # s: the time limit of the thrown-away first plan
 
 
 def _policy(checkpoint: str | Path | bytes | None, sha: str):
@@ -345,6 +360,9 @@ def sweep_parser(doc: str, results: str, repeats: int, tasks: int) -> argparse.A
     parser.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / results)
     parser.add_argument("--out", type=Path, default=BENCHMARKS_MD)
     parser.add_argument("--shard", default="0/1", help="K/N: plan only every N-th query from the K-th (run N at once)")
+    parser.add_argument("--reverse", action="store_true",
+                        help="the car may drive backwards (the env's reverse: True): rrt and astar need a "
+                             "reverse-trained --checkpoint; astar-cmp drives backwards; the rest refuse it")
     parser.add_argument("--report-only", action="store_true",
                         help="tabulate the results written so far without planning more (a partial sweep)")
     parser.add_argument("--backend", choices=BACKENDS, default="local",
@@ -368,7 +386,7 @@ def sweep(queries: list[dict], args: argparse.Namespace) -> tuple[list[dict], st
             require_ray()  # now, not after the results file was read
         rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only,
                          shard=shard, settings=args.settings, backend=backend,
-                         ray_address=getattr(args, "ray_address", None))
+                         ray_address=getattr(args, "ray_address", None), reverse=getattr(args, "reverse", False))
     except (ResultsError, PlanningError, RayMissing) as exc:
         raise SystemExit(f"{Path(sys.argv[0]).name}: {exc}") from None
     partial = f" **Partial: {len(rows)} of {len(queries)} queries done.**" if len(rows) < len(queries) else ""
@@ -379,7 +397,8 @@ def command_flags(args: argparse.Namespace) -> str:
     """The sweep options that change results, as a command line shows them (defaults left out)."""
     flags = f" --checkpoint {args.checkpoint}" if args.checkpoint else ""
     flags += f" --time-limit {args.time_limit:g}" if args.time_limit != DEFAULT_TIME_LIMIT else ""
-    return flags + (f" --settings '{json.dumps(args.settings)}'" if args.settings else "")
+    flags += f" --settings '{json.dumps(args.settings)}'" if args.settings else ""
+    return flags + (" --reverse" if getattr(args, "reverse", False) else "")
 
 
 def summarise(rows: list[dict]) -> dict:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 
-from planning import command_flags, fmt, policy_note, summarise, sweep, sweep_parser
+from planning import command_flags, fmt, policy_note, read_rows, summarise, sweep, sweep_parser
 from report import ROOT, machine_line, write_section
 
 MAPS = ("map1", "map2", "map3")
@@ -30,29 +30,33 @@ DEFAULT = ("rrt", "astar")
 RESULTS = "static_maps.jsonl"
 
 
-def selection(parser, args, table=PLANNERS, default=DEFAULT, benchmark="static_maps"):
+def selection(parser, args, table=PLANNERS, default=DEFAULT, benchmark="static_maps", maps=MAPS):
     """The planners ``--planners`` names, as (name, label) in ``table``'s order, and the name of
-    their results file and BENCHMARKS.md section: ``benchmark`` for the ``default`` selection,
-    ``benchmark-<names>`` for another (one results file holds one setting's rows, and a
-    baseline may be swept with its own time limit). Moves ``args.results`` there unless given."""
+    their results file and BENCHMARKS.md section (``results_name``: one results file holds one
+    setting's rows, and a baseline may be swept with its own time limit). Moves ``args.results``
+    there unless given."""
     names = [p for p in args.planners.split(",") if p]
     known = dict(table)
     unknown = [p for p in names if p not in known]
     if unknown or not names:
         parser.error(f"--planners: unknown {', '.join(unknown) or '(none given)'}; choose from {', '.join(known)}")
     chosen = tuple((p, label) for p, label in table if p in names)
-    name = results_name([p for p, _ in chosen], table, default, benchmark)
+    name = results_name([p for p, _ in chosen], table, default, benchmark, maps, getattr(args, "reverse", False))
     if args.results == parser.get_default("results"):
         args.results = args.results.with_name(f"{name}.jsonl")
     return chosen, name
 
 
-def results_name(planners, table=PLANNERS, default=DEFAULT, benchmark="static_maps") -> str:
+def results_name(planners, table=PLANNERS, default=DEFAULT, benchmark="static_maps", maps=MAPS,
+                 reverse: bool = False) -> str:
     """The results file's stem (and BENCHMARKS.md section) of a sweep of ``planners``: ``benchmark``
-    for the default selection, else ``benchmark-<names in the table's order>``; benchmarks/reproduce.py
+    for the default selection, else ``benchmark-<names in the table's order>``; then ``-on-<scenes>``
+    for scenes other than the benchmark's maps, ``-reverse`` with reverse gear. benchmarks/reproduce.py
     names the committed files with it, so that its sweeps resume them."""
     picked = tuple(p for p, _ in table if p in planners)
-    return benchmark if picked == tuple(default) else f"{benchmark}-{'+'.join(picked)}"
+    name = benchmark if picked == tuple(default) else f"{benchmark}-{'+'.join(picked)}"
+    name += "" if tuple(maps) == MAPS else f"-on-{'+'.join(maps)}"
+    return name + ("-reverse" if reverse else "")
 
 
 def cmp_note(rows: list[dict]) -> str:
@@ -67,34 +71,71 @@ def cmp_note(rows: list[dict]) -> str:
             f"or car met between stamps, and pruned, and the search went on).")
 
 
+def forward_feasible() -> dict[str, bool]:
+    """Whether a forward path exists, per "scene/task": Map1-3's from
+    ``benchmarks/forward_feasibility.py``, lot-stalls' from ``benchmarks/lot_stalls.py`` (what
+    has been checked so far; a task not in them is left out)."""
+    results = ROOT / "benchmarks" / "results"
+    maps, lot = results / "forward_feasibility.json", results / "lot_stalls.json"
+    known = {k: v["feasible"] for k, v in json.loads(maps.read_text()).items()} if maps.exists() else {}
+    if lot.exists():
+        known.update({f"lot-stalls/{k}": v["forward_path"]["found"] for k, v in json.loads(lot.read_text()).items()
+                      if "forward_path" in v})
+    return known
+
+
+def forward_rows(args, planners, maps) -> list[dict]:
+    """With ``--reverse``: the rows of the same queries driven forward only, from the committed
+    results file of that sweep (none if it has not been run)."""
+    name = results_name(planners, maps=maps)
+    path = ROOT / "benchmarks" / "results" / f"{name}.jsonl"
+    return read_rows(path) if args.reverse and path.exists() else []
+
+
 def main() -> None:
     parser = sweep_parser(__doc__, RESULTS, repeats=5, tasks=20)
     parser.add_argument("--planners", default=",".join(DEFAULT),
                         help=f"comma-separated, of {', '.join(p for p, _ in PLANNERS)} (default: {','.join(DEFAULT)})")
+    parser.add_argument("--maps", default=",".join(MAPS),
+                        help="comma-separated scene names (default: map1,map2,map3; lot-stalls: the parking lot "
+                             "with stalls)")
     args = parser.parse_args()
-    planners, name = selection(parser, args)
+    maps = tuple(m for m in args.maps.split(",") if m)
+    planners, name = selection(parser, args, maps=maps)
     queries = [{"planner": p, "scene": m, "task": t, "seed": s}
-               for m in MAPS for t in range(args.tasks) for p, _ in planners
+               for m in maps for t in range(args.tasks) for p, _ in planners
                for s in range(args.repeats if p in SEEDED else 1)]
     rows, partial = sweep(queries, args)
-    feasibility = ROOT / "benchmarks" / "results" / "forward_feasibility.json"
-    feasible = json.loads(feasibility.read_text()) if feasibility.exists() else {}
-    lines = ["| map | planner | queries | SR | SR on forward-feasible tasks | TTR, s | samples | runtime, s | "
-             "median runtime, s |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
-    for m in MAPS:
+    feasible = forward_feasible()
+    picked = [p for p, _ in planners]
+    forward = {tuple(r[k] for k in ("planner", "scene", "task", "seed")): r
+               for r in forward_rows(args, picked, maps)}
+    head = ["map", "planner", "queries", "SR", "SR on forward-feasible tasks"]
+    head += ["SR on the others", "gear changes per success (mean, max)", "SR forward only"] if args.reverse else []
+    head += ["TTR, s", "samples", "runtime, s", "median runtime, s"]
+    lines = ["| " + " | ".join(head) + " |", "|---|---|" + "---:|" * (len(head) - 2)]
+    for m in maps:
         for p, label in planners:
             mine = [r for r in rows if r["scene"] == m and r["planner"] == p]
             s = summarise(mine)
-            ok = summarise([r for r in mine if feasible.get(f"{m}/{r['task']}", {}).get("feasible")])
-            lines.append(f"| {m} | {label} | {s['queries']} | {fmt(s['sr'], '.1f')} % | "
-                         f"{fmt(ok['sr'], '.1f')} % of {ok['queries']} | {fmt(s['ttr'], '.1f')} | "
-                         f"{fmt(s['samples'], '.0f')} | {fmt(s['runtime'], '.2f')} | "
-                         f"{fmt(s['median_runtime'], '.2f')} |")
+            ok = summarise([r for r in mine if feasible.get(f"{m}/{r['task']}")])
+            cells = [m, label, str(s["queries"]), f"{fmt(s['sr'], '.1f')} %",
+                     f"{fmt(ok['sr'], '.1f')} % of {ok['queries']}"]
+            if args.reverse:
+                rest = summarise([r for r in mine if feasible.get(f"{m}/{r['task']}") is False])
+                gears = [r["gear_changes"] for r in mine if r["success"]]
+                fwd = summarise([forward[k] for r in mine
+                                 if (k := tuple(r[c] for c in ("planner", "scene", "task", "seed"))) in forward])
+                cells += [f"{fmt(rest['sr'], '.1f')} % of {rest['queries']}",
+                          f"{sum(gears) / len(gears):.2f}, {max(gears)}" if gears else "-",
+                          f"{fmt(fwd['sr'], '.1f')} % of {fwd['queries']}"]
+            cells += [fmt(s["ttr"], ".1f"), fmt(s["samples"], ".0f"), fmt(s["runtime"], ".2f"),
+                      fmt(s["median_runtime"], ".2f")]
+            lines.append("| " + " | ".join(cells) + " |")
     table = "\n".join(lines)
     print(table)
-    picked = [p for p, _ in planners]
-    chosen = "" if name == "static_maps" else f" --planners {','.join(picked)}"
+    chosen = "" if picked == list(DEFAULT) else f" --planners {','.join(picked)}"
+    chosen += "" if maps == MAPS else f" --maps {','.join(maps)}"
     seeded = [label for p, label in planners if p in SEEDED]
     repeats = f" --repeats {args.repeats}" if seeded else ""
     cmd = f"python benchmarks/static_maps.py{chosen}{repeats}{command_flags(args)}"
@@ -102,11 +143,16 @@ def main() -> None:
     once = [label.replace("POLAMP-", "") for p, label in planners if p not in SEEDED]
     runs = ", ".join(seeds + ([f"{' and '.join(once)} once"] if once else []))
     extra = cmp_note(rows)
+    where = "the static maps" if maps == MAPS else ", ".join(maps)
+    gear = (" With reverse gear (`--reverse`): the others are the tasks with no forward path; a gear change is a "
+            "switch between forward and reverse (through a stop, which the verifier checks); SR forward only is "
+            "the same queries' in the forward sweep's committed results file, where it has been run."
+            if args.reverse else "")
     write_section(args.out, name, (
-        f"## Planning on the static maps (`{cmd}`)\n\n"
+        f"## Planning on {where} (`{cmd}`)\n\n"
         f"{args.tasks} tasks per map, {runs}; time limit {args.time_limit:g} s; TTR and samples average the "
         f"successes, runtimes all queries; targets: SR >= 95 % on every map, median runtime <= 2 s. "
-        f"Forward-feasible: a forward path exists (`benchmarks/forward_feasibility.py`).{extra}"
+        f"Forward-feasible: a forward path exists (`benchmarks/forward_feasibility.py`).{gear}{extra}"
         f"{policy_note(rows, args.checkpoint)} "
         f"{machine_line()}.{partial}\n\n{table}\n"))
 

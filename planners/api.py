@@ -19,7 +19,15 @@ from planners.rl_rrt import RLRRT
 from planners.rrt import POLAMPRRT
 from planners.rrt_baselines import RRTDWA, RRTES
 from planners.rrtx_dubins import RRTXDubins
-from planners.search import PolicyLike, Search, SearchSettings, Steer, check_algo
+from planners.search import (
+    PolicyLike,
+    Search,
+    SearchSettings,
+    Steer,
+    check_algo,
+    env_config_for,
+    planning_config,
+)
 from planners.sst import SST
 from planners.steer import PolicyNet
 
@@ -58,6 +66,21 @@ def check_reverse(planner: str) -> None:
     if planner not in REVERSING:
         raise PlanningError(f"{planner} drives forward only; reverse gear is planned by {', '.join(REVERSING)} "
                             "(the policy planners with a reverse-trained policy)")
+
+
+def problem_config(planner: str, policy: PolicyNet | None, reverse: bool = False) -> dict | None:
+    """The env options to build a problem with for the named planner: a policy planner's are its
+    policy's, refused if the policy was trained for the other gear (``planning_config``); A*-CMP
+    ignores the policy it is handed, so its gear is ``reverse``'s; a planner given no policy plans
+    with the defaults. The CLI and the sweeps build their problems with it, so that they agree."""
+    if reverse:
+        check_reverse(planner)
+    if policy is None:
+        return {"reverse": True} if reverse else None
+    if steers_with_policy(planner):
+        return planning_config(policy, reverse)
+    config = env_config_for(policy)
+    return config if bool(config.get("reverse", False)) == reverse else {**config, "reverse": reverse}
 
 
 def settings_for(planner: str, **settings) -> SearchSettings:

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from planners.steer import Segment
+from planners.verify import STOP_SPEED
 
 COLUMNS = ("t", "x", "y", "theta", "v", "gamma", "a", "omega")
 
@@ -27,6 +28,14 @@ def stitch(segments: list[Segment], dt: float) -> np.ndarray:
     states, controls = np.concatenate(states), np.concatenate(controls)
     t = (first + np.arange(len(states))) * dt
     return np.column_stack([t, states, controls])
+
+
+def gear_changes(trajectory: np.ndarray) -> int:
+    """How often the car changes between forward and reverse gear: the sign changes of v from
+    one moving row (|v| > the verifier's stop speed) to the next, the stops between skipped."""
+    v = trajectory[:, 4] if len(trajectory) else np.zeros(0)
+    moving = np.sign(v[np.abs(v) > STOP_SPEED])
+    return int(np.count_nonzero(moving[1:] != moving[:-1]))
 
 
 @dataclass
@@ -49,7 +58,8 @@ class PlanResult:
     def metrics(self) -> dict:
         return {"planner": self.planner, "success": self.success, "time_to_reach_s": self.time_to_reach,
                 "samples": self.samples, "rollouts": self.rollouts, "runtime_s": round(self.runtime, 4),
-                "trajectory_steps": max(len(self.trajectory) - 1, 0), "message": self.message}
+                "trajectory_steps": max(len(self.trajectory) - 1, 0), "gear_changes": gear_changes(self.trajectory),
+                "message": self.message}
 
     def to_json(self, problem, path: str | Path | None = None) -> dict:
         """The plan, the scene's static boxes (and polygons, if any) and every NPC's pose at the

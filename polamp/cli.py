@@ -133,12 +133,10 @@ def _plan(args: argparse.Namespace) -> int:
         Problem,
         check_policy,
         check_reverse,
-        env_config_for,
         plan,
-        planning_config,
         policy_net,
+        problem_config,
         settings_for,
-        steers_with_policy,
         uses_policy,
     )
 
@@ -164,19 +162,15 @@ def _plan(args: argparse.Namespace) -> int:
                 check_policy(args.planner, None)  # rl-rrt has no shipped policy
             policy = policy_net(args.checkpoint)
             check_policy(args.planner, policy)
-            if steers_with_policy(args.planner):
-                try:
-                    config = planning_config(policy, args.reverse)
-                except PlanningError as exc:
-                    raise PlanningError(f"{args.checkpoint or 'the shipped policy'}: {exc}") from exc
-            else:  # A*-CMP: the policy is handed over and ignored, the gear is --reverse's
-                config = {**env_config_for(policy), "reverse": args.reverse}
-            problem = Problem.from_scene(scene, args.task, config=config)
         elif args.checkpoint is not None:
             raise PlanningError(f"{args.planner} steers with its own controller; it takes no --checkpoint")
         else:
             policy = None
-            problem = Problem.from_scene(scene, args.task, config={"reverse": True} if args.reverse else None)
+        try:
+            config = problem_config(args.planner, policy, args.reverse)
+        except PlanningError as exc:
+            raise PlanningError(f"{args.checkpoint or 'the shipped policy'}: {exc}") from exc
+        problem = Problem.from_scene(scene, args.task, config=config)
         _output_folder(args.out)
     except (PlanningError, KeyError) as exc:
         print(f"polamp plan: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)

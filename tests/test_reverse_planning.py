@@ -79,9 +79,22 @@ def test_astar_cmp_backs_into_a_stall():
     assert result.trajectory[:, 4].min() < -0.1  # column 4 is v: it drove backwards
     verdict = verify_trajectory(result.trajectory, problem)
     assert verdict.ok, verdict.problems
-    v = result.trajectory[:, 4]
-    moving = np.sign(v[np.abs(v) > 1e-3])
-    assert np.count_nonzero(np.diff(moving)), "a reverse-in from the aisle changes gear at least once"
+    assert result.metrics()["gear_changes"] >= 1, "a reverse-in from the aisle changes gear at least once"
+
+
+@pytest.mark.parametrize("speeds, changes", [
+    ([0, 1, 2, 0, 0, -1, -2, -0.0005, 0, 1], 2),  # forward, stop, reverse, creep (a stop), forward
+    ([0, 1, 2, 1, 0], 0),
+    ([0, -1, -2, 0], 0),  # reversing all the way is no change
+    ([1, -1], 1),  # a jump across zero (the verifier refuses it) still counts
+    ([], 0),
+])
+def test_gear_changes_count_the_switches_between_forward_and_reverse(speeds, changes):
+    from planners.result import gear_changes
+
+    trajectory = np.zeros((len(speeds), 8))
+    trajectory[:, 4] = speeds  # column 4 is v
+    assert gear_changes(trajectory) == changes
 
 
 def test_polamp_plan_reverse_with_astar_cmp(tmp_path, capsys):
@@ -206,3 +219,29 @@ def test_the_planners_back_down_a_corridor_too_narrow_to_turn_in(planner):
     assert -v[v < 0].sum() * reverse.dt > 30.0  # backed further than D
     forward = Problem(scene, [50.0, 3.5, 0.0], [5.0, 3.5, 0.0])
     assert not plan(forward, planner, steer=LatticeSteer(forward), seed=0, max_samples=200).success
+
+
+# ------------------------------------------------- the sweeps with reverse gear
+def test_a_sweep_with_reverse_refuses_what_cannot_reverse(planning, tmp_path):
+    """The same refusals as polamp plan --reverse, before anything is planned or written."""
+    query = {"planner": "rrt-es", "scene": "lot-stalls", "task": REVERSE_IN, "seed": 0}
+    results = tmp_path / "r.jsonl"
+    with pytest.raises(PlanningError, match="drives forward only"):
+        planning.run_sweep([query], results, None, 60.0, reverse=True)
+    with pytest.raises(PlanningError, match="trained forward-only"):
+        planning.run_sweep([{**query, "planner": "rrt"}], results, None, 60.0, reverse=True)
+    assert not results.exists()
+
+
+def test_a_sweep_with_reverse_plans_reverse_and_keys_its_rows_so(planning, tmp_path, reverse_checkpoint):
+    """Rows of a reverse sweep say so and count gear changes; the forward sweep of the same
+    queries cannot resume them (nor the other way round)."""
+    query = {"planner": "astar-cmp", "scene": "lot-stalls", "task": REVERSE_IN, "seed": 0}
+    results = tmp_path / "r.jsonl"
+    (row,) = planning.run_sweep([query], results, None, 30.0, reverse=True)
+    assert row["reverse"] is True and row["success"] and row["gear_changes"] >= 1
+    with pytest.raises(planning.ResultsError, match="reverse gear"):
+        planning.run_sweep([query], results, None, 30.0)
+    (row,) = planning.run_sweep([{**query, "planner": "rrt"}], tmp_path / "p.jsonl", reverse_checkpoint, 30.0,
+                                settings={"max_samples": 2}, reverse=True)
+    assert row["reverse"] is True and row["planner_name"] == "POLAMP-RRT"

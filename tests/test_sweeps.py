@@ -88,21 +88,23 @@ def test_rows_of_another_version_of_a_scene_are_refused(planning, tmp_path):
 
 
 @pytest.mark.parametrize("run", [False, True], ids=["report-only", "run"])
-@pytest.mark.parametrize("change", ["time limit", "checkpoint", "settings"])
+@pytest.mark.parametrize("change", ["time limit", "checkpoint", "settings", "gear"])
 def test_rows_of_other_settings_are_refused(planning, tmp_path, change, run):
     """Neither tabulated under another command's header nor taken as done for it."""
     from agents.policy import SHIPPED
 
-    results = write_rows(tmp_path / "r.jsonl", [old_row()])
-    checkpoint, time_limit, settings = None, 60.0, {}
+    results = write_rows(tmp_path / "r.jsonl", [old_row()])  # made with STATIC, 60 s, no settings, forward
+    checkpoint, time_limit, settings, reverse = STATIC, 60.0, {}, False  # each case changes one of these
     if change == "time limit":
         time_limit = 30.0
     elif change == "checkpoint":
         checkpoint = SHIPPED  # the empty-stage policy, not the static one the old rows were made with
-    else:
+    elif change == "settings":
         settings = {"n_neighbors": 3}
+    else:
+        reverse = True  # the old row drove forward only
     with pytest.raises(planning.ResultsError) as caught:
-        planning.run_sweep([QUERY], results, checkpoint, time_limit, run=run, settings=settings)
+        planning.run_sweep([QUERY], results, checkpoint, time_limit, run=run, settings=settings, reverse=reverse)
     message = str(caught.value)
     assert message.startswith(f"{results} holds 1 row made with other settings (checkpoint sha256 ")
     assert "--results " in message and "r-" in message
@@ -161,11 +163,15 @@ def test_a_setting_goes_to_the_planners_that_have_it(planning, tmp_path, monkeyp
     calls = []
     monkeypatch.setattr(planning, "plan", lambda problem, planner, policy, **settings:
                         calls.append((planner, settings)) or fake_result())
-    queries = [QUERY, {**QUERY, "planner": "astar"}]
+    monkeypatch.setattr(planning, "_WARM", set())
+    queries = [QUERY, {**QUERY, "planner": "astar"}, {**QUERY, "seed": 1}]
     rows = planning.run_sweep(queries, tmp_path / "r.jsonl", None, 60.0, settings={"n_neighbors": 3})
-    assert calls == [("rrt", {"seed": 0, "time_limit": 60.0, "n_neighbors": 3}),
-                     ("astar", {"seed": 0, "time_limit": 60.0})]
-    assert [r["settings"] for r in rows] == [{"n_neighbors": 3}] * 2  # what the sweep was given
+    warm = planning.WARM_UP_S  # each planner's first plan in a process is thrown away: numba compiles then
+    assert calls == [("rrt", {"seed": 0, "time_limit": warm, "n_neighbors": 3}),
+                     ("rrt", {"seed": 0, "time_limit": 60.0, "n_neighbors": 3}),
+                     ("astar", {"seed": 0, "time_limit": warm}), ("astar", {"seed": 0, "time_limit": 60.0}),
+                     ("rrt", {"seed": 1, "time_limit": 60.0, "n_neighbors": 3})]
+    assert [r["settings"] for r in rows] == [{"n_neighbors": 3}] * 3  # what the sweep was given
 
 
 def test_a_torn_last_line_is_dropped_with_a_warning(planning, tmp_path, capsys):
@@ -249,3 +255,26 @@ def test_a_table_names_the_policy_its_polamp_rows_steered_with(planning):
         f" Policy: `agents/checkpoints/{DYNAMIC.name}` (sha256 {sha}).")
     assert hashlib.sha256(STATIC.read_bytes()).hexdigest()[:16] in planning.policy_note([{"planner": "astar"}], STATIC)
     assert planning.policy_note([{"planner": "rrt-dwa"}, {"planner": "astar-cmp"}], None) == ""  # no policy steers
+
+
+def test_the_reverse_table_counts_gear_changes_and_splits_by_forward_feasibility(planning, tmp_path):
+    """lot-stalls task 0 has a forward path, task 1 none (benchmarks/results/lot_stalls.json): with
+    --reverse the table gives the SR on each kind and the gear changes of the successes."""
+    import subprocess
+    import sys
+
+    made = {**planning.made_with(None, 20.0, reverse=True), "scene_sha": planning.scene_sha("lot-stalls")}
+    query = {"planner": "astar-cmp", "scene": "lot-stalls", "seed": 0}
+    write_rows(tmp_path / "r.jsonl", [old_row(**query, task=0, gear_changes=1, **made),
+                                      old_row(**query, task=1, gear_changes=3, **made),
+                                      old_row(**query, task=2, success=False, gear_changes=0, **made)])
+    out = subprocess.run([sys.executable, str(BENCHMARKS / "static_maps.py"), "--planners", "astar-cmp", "--maps",
+                          "lot-stalls", "--reverse", "--tasks", "3", "--time-limit", "20", "--report-only",
+                          "--results", str(tmp_path / "r.jsonl"), "--out", str(tmp_path / "B.md")],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "| lot-stalls | A*-CMP | 3 | 66.7 % | 50.0 % of 2 | 100.0 % of 1 | 2.00, 3 | - % of 0 |" in out.stdout
+    section = (tmp_path / "B.md").read_text()
+    assert "static_maps-astar-cmp-on-lot-stalls-reverse:begin" in section
+    assert "`python benchmarks/static_maps.py --planners astar-cmp --maps lot-stalls --time-limit 20 --reverse`" \
+        in section
