@@ -33,18 +33,21 @@ POLICIES = (SHIPPED, STATIC, DYNAMIC)
 WINDOWS = [f"map{m}-window{k}" for m in (2, 3) for k in range(6)]
 
 
-def task_sets() -> dict[str, tuple[list[str], dict]]:
-    """Set name: (its scenes, the env options the stage validates it with)."""
-    empty, static, one_npc, reverse = (stage(n) for n in ("empty", "static", "dynamic", "reverse"))
-    return {
-        "empty": (empty.validation, empty.env),
-        "static": (static.validation, {}),
-        "one NPC": (one_npc.validation, {}),
-        "traffic": (one_npc.report["traffic"], {}),
-        "queries": (list(QUERY_VALIDATION), {}),
-        "map windows": (WINDOWS, {}),
-        "reverse": (reverse.validation, reverse.env),
-    }
+SETS = ("empty", "static", "one NPC", "traffic", "queries", "map windows", "reverse")
+STAGE_OF = {"empty": "empty", "static": "static", "one NPC": "dynamic", "traffic": "dynamic", "reverse": "reverse"}
+
+
+def task_set(name: str) -> tuple[list, dict]:
+    """A set's scenes and the env options its stage validates it with. The stages are built with one
+    training task (their validation sets do not depend on it, and 20,000 take a minute to draw)."""
+    if name == "queries":
+        return list(QUERY_VALIDATION), {}
+    if name == "map windows":
+        return list(WINDOWS), {}
+    built = stage(STAGE_OF[name], n_empty_tasks=1)
+    if name == "traffic":
+        return built.report["traffic"], {}
+    return built.validation, built.env
 
 
 def reverses(config: dict) -> bool:
@@ -55,7 +58,7 @@ def evaluate_set(path: Path, name: str) -> dict | None:
     """One policy on one set, or None where the set's car is another gear than the policy's."""
     model = load_policy(path)
     trained = trained_env_config(model) or {}
-    scenes, env = task_sets()[name]
+    scenes, env = task_set(name)
     if reverses(env) != reverses(trained):
         return None
     config = {**env, **trained, "max_steps": MAX_STEPS,
@@ -69,14 +72,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policies", default=",".join(str(p) for p in POLICIES),
                         help="comma-separated checkpoints (default: the three shipped policies)")
-    parser.add_argument("--sets", default=",".join(task_sets()), help=f"comma-separated, of {', '.join(task_sets())}")
+    parser.add_argument("--sets", default=",".join(SETS), help=f"comma-separated, of {', '.join(SETS)}")
     parser.add_argument("--results", type=Path, default=RESULTS)
     parser.add_argument("--out", type=Path, default=BENCHMARKS_MD)
     args = parser.parse_args()
     sets = [s.strip() for s in args.sets.split(",") if s.strip()]
-    unknown = [s for s in sets if s not in task_sets()]
+    unknown = [s for s in sets if s not in SETS]
     if unknown:
-        parser.error(f"--sets: unknown {', '.join(unknown)}; choose from {', '.join(task_sets())}")
+        parser.error(f"--sets: unknown {', '.join(unknown)}; choose from {', '.join(SETS)}")
     policies = [Path(p) for p in args.policies.split(",") if p]
     missing = [str(p) for p in policies if not p.is_file()]
     if missing:
