@@ -113,6 +113,26 @@ def by_bearing(scene: Scene, name: str, low: float, high: float) -> Scene:
     return Scene(name, scene.size, tasks=tuple(t for t in scene.tasks if low <= abs(goal_bearing(t)) <= high))
 
 
+# the parking-lot stage (issue 13): small lots of ``scenarios.lots.stall_lot``'s kind (one or two aisles of 6-7 m,
+# 8-12 stalls a row, 30-80 % of them taken) with its four task kinds, reverse gear allowed: lot-stalls' manoeuvres
+# at the scale of one steer. The shipped evaluation lot (lot-stalls) is never trained on
+LOT_ENV = {"reverse": True, "progress": "reeds_shepp"}
+LOT_TASKS_PER_KIND = 2
+
+
+@functools.lru_cache(maxsize=4)
+def lot_scenes(name: str, n_lots: int, seed: int) -> tuple[Scene, ...]:
+    """``n_lots`` seeded small stall lots, ``LOT_TASKS_PER_KIND`` tasks of each kind in each."""
+    from scenarios.lots import KINDS, stall_lot
+
+    rng = np.random.default_rng(seed)
+    return tuple(stall_lot(rng, rows=int(rng.choice([2, 4])), stalls_per_row=int(rng.integers(8, 13)),
+                           aisle=float(rng.uniform(6.0, 7.0)), lane=float(rng.uniform(6.0, 7.0)),
+                           occupancy=float(rng.uniform(0.3, 0.8)), tasks={k: LOT_TASKS_PER_KIND for k in KINDS},
+                           name=f"{name}{k}")
+                 for k in range(n_lots))
+
+
 def reverse_stage(name: str, distance: tuple[float, float], n_tasks: int, target: float) -> Stage:
     """A reverse stage: train on ``n_tasks`` goals at ``distance``, validate on 500 more, and report
     the validation tasks with the goal behind (bearing beyond 135 degrees) and beside (45-135)."""
@@ -142,7 +162,10 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
     from the planners' logged queries. The moving-car stages are validated on the same one-NPC
     sets and also report the traffic, planner-query and static validation sets. "reverse-near" and
     "reverse" drive with reverse gear on empty maps (``reverse_stage``), goals all around: near
-    ones, then near and far ones."""
+    ones, then near and far ones; "lots" parks with reverse gear in small stall lots (``lot_scenes``)."""
+    if name == "lots":
+        return Stage("lots", list(lot_scenes("lots-train", 300, 5)), list(lot_scenes("lots-val", 30, 2029)), 0.90,
+                     dict(LOT_ENV))
     if name == "reverse-near":
         return reverse_stage("reverse-near", REVERSE_NEAR, n_empty_tasks, 0.90)
     if name == "reverse":
@@ -169,7 +192,8 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
     if name == "queries":
         # 3000 query tasks beside the traffic stage's 9600 weighted draws: a quarter of the episodes
         return Stage("queries", traffic + one_npc + QUERY_TRAINING, validation, 0.85, report=report)
-    raise ValueError(f"unknown stage {name!r}: use empty, static, dynamic, traffic, queries, reverse-near or reverse")
+    raise ValueError(f"unknown stage {name!r}: use empty, static, dynamic, traffic, queries, reverse-near, reverse "
+                     "or lots")
 
 
 @dataclass

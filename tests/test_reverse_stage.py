@@ -62,3 +62,25 @@ def test_a_reverse_run_records_reverse_in_its_checkpoint(tmp_path):
     model = PPO.load(tmp_path / "latest.zip", device="cpu")
     assert trained_env_config(model) == {"reverse": True}
     assert model.observation_space.low[39 + 6] < 0  # the speed feature goes below 0
+
+
+def test_the_lots_stage_parks_with_reverse_in_small_lots_of_every_task_kind():
+    from agents.train import LOT_ENV, lot_scenes
+    from polamp_env.batched import BatchedParkingEnv
+    from scenarios.lots import KINDS
+
+    current = stage("lots", 1)
+    assert current.env == LOT_ENV and LOT_ENV["reverse"] is True
+    assert len(current.train) == 300 and sum(len(s.tasks) for s in current.validation) == 240
+    assert {s.name for s in current.train}.isdisjoint(s.name for s in current.validation)
+    assert {s.name for s in current.train + current.validation}.isdisjoint({"lot-stalls"})  # never trained on
+    for scene in current.validation[:5]:
+        assert [t["kind"] for t in scene.meta["tasks"]] == [k for k in KINDS for _ in range(2)]
+        rows, per_row = scene.meta["params"]["rows"], len(scene.meta["stalls"]) // scene.meta["params"]["rows"]
+        assert rows in (2, 4) and 8 <= per_row <= 12 and 6.0 <= scene.meta["params"]["aisle"] <= 7.0
+    again = lot_scenes.__wrapped__("lots-val", 30, 2029)  # seeded: drawn anew (not the cached ones), the same
+    assert again[3].box_array().tolist() == current.validation[3].box_array().tolist()
+    env = BatchedParkingEnv(4, {"scene": current.train, **current.env})  # its tasks drive in the env
+    env.reset(seed=0)
+    obs, *_ = env.step(np.zeros((4, 2)))
+    assert obs.shape == (4, 49) and np.isfinite(obs).all()
