@@ -6,11 +6,12 @@ each policy is good for, measured in one place rather than in each run's own log
 The sets are the stages' validation sets (``agents.train.stage``): the empty stage's 500 tasks
 (no walls, as it trains), the 240 static fragments, the 240 one-NPC fragments, the traffic set
 (1-11 moving cars), the planners' logged queries, twelve 40 x 40 m windows of Map2 and Map3 that
-no stage trains on, and the reverse stage's goals all around (for a policy trained with reverse
-gear; the forward-only ones cannot drive that car). Each policy drives the env it was trained in
-(the options its checkpoint records) with 300 steps an episode. Results go to
-benchmarks/results/policy_sets.json, keyed by the checkpoint's sha256, the set and the tolerance:
-a rerun evaluates only what is missing. Writes the BENCHMARKS.md section ``policy_sets``.
+no stage trains on, the reverse stage's goals all around and the lots stage's small stall lots
+(these two for a policy trained with reverse gear; the forward-only ones cannot drive that car).
+Each policy drives the env it was trained in (the options its checkpoint records) with 300 steps
+an episode. Results go to benchmarks/results/policy_sets.json, keyed by the checkpoint's sha256,
+the set and the tolerance: a rerun evaluates only what is missing. Writes the BENCHMARKS.md
+section ``policy_sets``.
 """
 
 from __future__ import annotations
@@ -33,8 +34,9 @@ POLICIES = (SHIPPED, STATIC, DYNAMIC)
 WINDOWS = [f"map{m}-window{k}" for m in (2, 3) for k in range(6)]
 
 
-SETS = ("empty", "static", "one NPC", "traffic", "queries", "map windows", "reverse")
-STAGE_OF = {"empty": "empty", "static": "static", "one NPC": "dynamic", "traffic": "dynamic", "reverse": "reverse"}
+SETS = ("empty", "static", "one NPC", "traffic", "queries", "map windows", "reverse", "lots")
+STAGE_OF = {"empty": "empty", "static": "static", "one NPC": "dynamic", "traffic": "dynamic", "reverse": "reverse",
+            "lots": "lots"}
 
 
 def task_set(name: str) -> tuple[list, dict]:
