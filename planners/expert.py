@@ -66,6 +66,12 @@ def replay(scene: Scene, task: Task, controls: np.ndarray, config: dict) -> tupl
     return np.array(obs[:len(actions)], dtype=np.float32), actions, success
 
 
+def car_config(config: dict) -> dict:
+    """The options of an env ``config`` that a Problem takes: all but the map and the task choice
+    (a problem's map is its scene, its task its start and goal)."""
+    return {k: v for k, v in config.items() if k not in ("scene", "task_index", "start", "goal")}
+
+
 def expert_demos(task_sets: list[str | Scene], config: dict | None = None, tasks_per_set: int | None = None,
                  tolerance: tuple[float, float] = (0.3, math.pi / 18), time_limit: float = 5.0,
                  progress: bool = True) -> Demos:
@@ -80,7 +86,8 @@ def expert_demos(task_sets: list[str | Scene], config: dict | None = None, tasks
         started = time.perf_counter()
         entry = {"scene": scene.name, "task": j, "solved": False, "reached": False}
         try:
-            problem = Problem(scene, task.start, task.goal, task.npcs)
+            # the expert drives the training env's car: with reverse: True it may back up too
+            problem = Problem(scene, task.start, task.goal, task.npcs, config=car_config(config))
             plan = solve_local(problem, task.start, 0, task.goal, tolerance, time_limit)
         except PlanningError as exc:
             plan, entry["error"] = None, str(exc)

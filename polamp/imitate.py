@@ -57,7 +57,10 @@ def imitate(run_dir: str | Path, settings: ImitationSettings, log=print) -> dict
         log(f"reusing {len(demos.obs):,} demonstration steps from {demos_path}")
     else:
         config = {**current.env, **env_config}
-        demos = expert_demos(sorted(set(current.train)), config, settings.tasks_per_set,
+        # each training set once, in the stage's order (a stage may list a set many times, and may hold
+        # Scenes rather than names)
+        sets = list({s if isinstance(s, str) else s.name: s for s in current.train}.values())
+        demos = expert_demos(sets, config, settings.tasks_per_set,
                              time_limit=settings.expert_time_limit)
         demos.save(demos_path)
     demo_seconds = time.time() - started

@@ -121,3 +121,19 @@ def test_cloning_during_ppo_refuses_mismatched_demonstrations_and_bad_settings(t
     TrainSettings(bc_demos=str(tmp_path / "demos.npz"), bc_steps=4).check()
     with pytest.raises(ValueError, match="DDPG has no such option"):
         TrainSettings(algo="ddpg", bc_demos=str(tmp_path / "demos.npz"), bc_steps=4).check()
+
+
+def test_the_expert_drives_the_training_envs_car_reverse_gear_included():
+    """A reverse-in task (the goal faces out of its stall) has no forward-only path: the expert
+    solves it only in an env with reverse gear, and its demonstration backs up."""
+    from planners.problem import PlanningError
+    from polamp_env.config import FEATURES
+    from scenarios.lots import stall_lot
+
+    lot = stall_lot(np.random.default_rng(3), rows=2, stalls_per_row=8, tasks={"reverse-in": 1})
+    with pytest.raises(PlanningError, match="solved none"):
+        expert_demos([lot], {"max_steps": 300}, time_limit=3.0, progress=False)
+    demos = expert_demos([lot], {"reverse": True, "max_steps": 300}, time_limit=10.0, progress=False)
+    assert demos.tasks[0]["solved"] and demos.tasks[0]["reached"]
+    speed = demos.obs[:, 39 + FEATURES.index("v")]  # after the 39 lidar beams: v / v_max
+    assert speed.min() < -0.1, "the demonstration never backs up"
