@@ -17,10 +17,14 @@ import scenarios
 from polamp_env.batched import BatchedParkingEnv
 from scenarios.scene import Scene
 
+REVERSING_SPEED = 0.5  # m/s: faster than this backwards is reversing, not a brake overshooting zero
+
 
 @dataclass
 class Evaluation:
-    """Outcome rates over a task set; time to goal averages the successful episodes."""
+    """Outcome rates over a task set; time to goal averages the successful episodes;
+    ``reversed_rate`` is the share of episodes that drove backwards at some step (a car with
+    reverse gear may reach a goal behind it by a forward loop instead)."""
 
     task_set: str
     tasks: int
@@ -29,6 +33,7 @@ class Evaluation:
     timeout_rate: float
     mean_time_to_goal: float | None
     mean_return: float
+    reversed_rate: float = 0.0
 
     def table(self) -> str:
         ttg = "-" if self.mean_time_to_goal is None else f"{self.mean_time_to_goal:.1f} s"
@@ -66,12 +71,15 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], task_set, config: dict 
     outcome = np.zeros(n, dtype=np.int8)  # 0 running, 1 success, 2 collision, 3 timeout
     time_to_goal = np.full(n, np.nan)
     returns = np.zeros(n)
+    backed_up = np.zeros(n, dtype=bool)
     dt = env.limits.dt
     while (outcome == 0).any():
         steps_before = env.steps.copy()
         obs, reward, terminated, truncated, info = env.step(policy(obs))
         running = outcome == 0
         returns[running] += reward[running]
+        # an episode that ended now shows its next start (same-step reset): its last step is not counted
+        backed_up |= running & (env.state[:, 3] < -REVERSING_SPEED)
         outcome[running & info["is_success"]] = 1
         outcome[running & info["is_collision"]] = 2
         outcome[running & truncated & ~terminated] = 3
@@ -88,6 +96,7 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], task_set, config: dict 
         timeout_rate=float((outcome == 3).mean()),
         mean_time_to_goal=float(np.nanmean(time_to_goal)) if succeeded.any() else None,
         mean_return=float(returns.mean()),
+        reversed_rate=float(backed_up.mean()),
     )
 
 

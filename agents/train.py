@@ -540,7 +540,7 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
                  "learning_rate": rate, "success": result.success_rate, "collision": result.collision_rate,
                  "timeout": result.timeout_rate, "success_paper_tolerance": final.success_rate, "wall": state["wall"],
                  "train_return": _mean(model.ep_info_buffer, "r"),
-                 "train_success": _mean(model.ep_info_buffer, "is_success")}
+                 "train_success": _mean(model.ep_info_buffer, "is_success"), "reversed": result.reversed_rate}
         for label, extra in reports.items():
             entry[f"success_{label}"], entry[f"collision_{label}"] = extra.success_rate, extra.collision_rate
         state["history"].append(entry)
@@ -553,6 +553,7 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
             f"val success {result.success_rate:.1%} (collisions {result.collision_rate:.1%}), "
             f"at 0.3 m {final.success_rate:.1%}, "
             + "".join(f"{label} {r.success_rate:.1%}, " for label, r in reports.items())
+            + (f"reversed in {result.reversed_rate:.1%}, " if result.reversed_rate else "")
             + f"{state['wall'] / 60:.1f} min")
         best = state.setdefault("best", {}).get(current.name)
         if best is None or final.success_rate > best["success_paper_tolerance"]:

@@ -35,7 +35,12 @@ def test_evaluation_of_scripted_policies():
     crash = evaluate(lambda obs: np.zeros((len(obs), 2)), wall)
     assert crash.collision_rate == 1.0 and crash.mean_time_to_goal is None
     stop = evaluate(lambda obs: np.tile([-1.0, 0.0], (len(obs), 1)), wall, {"max_steps": 20})
-    assert stop.timeout_rate == 1.0
+    assert stop.timeout_rate == 1.0 and stop.reversed_rate == 0.0  # forward only: braking stops at v = 0
+    # with reverse gear the same braking backs up (from 4 m/s: below -0.5 m/s after 10 steps of -5 m/s^2)
+    backs = evaluate(lambda obs: np.tile([-1.0, 0.0], (len(obs), 1)), wall, {"max_steps": 20, "reverse": True})
+    assert backs.reversed_rate == 1.0
+    short = evaluate(lambda obs: np.tile([-1.0, 0.0], (len(obs), 1)), wall, {"max_steps": 9, "reverse": True})
+    assert short.reversed_rate == 0.0  # 9 steps: still at -0.5 m/s or faster forwards
 
 
 def test_checkpoint_with_wrong_spaces_is_refused(tmp_path):
