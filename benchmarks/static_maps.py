@@ -27,6 +27,9 @@ PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("astar-cmp", "A*-CMP
 # randomised: --repeats seeds per task (the others once)
 SEEDED = ("rrt", "rrt-es", "rrt-dwa", "rl-rrt", "sst", "rrtx-dubins")
 DEFAULT = ("rrt", "astar")
+# per selection of scenes: the caption's targets, and the script that found which tasks a forward path solves
+TARGETS = {MAPS: "SR >= 95 % on every map, median runtime <= 2 s", ("lot-stalls",): "SR >= 90 %"}
+FEASIBILITY = {MAPS: "forward_feasibility.py", ("lot-stalls",): "lot_stalls.py"}
 RESULTS = "static_maps.jsonl"
 
 
@@ -151,8 +154,9 @@ def main() -> None:
     write_section(args.out, name, (
         f"## Planning on {where} (`{cmd}`)\n\n"
         f"{args.tasks} tasks per map, {runs}; time limit {args.time_limit:g} s; TTR and samples average the "
-        f"successes, runtimes all queries; targets: SR >= 95 % on every map, median runtime <= 2 s. "
-        f"Forward-feasible: a forward path exists (`benchmarks/forward_feasibility.py`).{gear}{extra}"
+        f"successes, runtimes all queries; targets: {TARGETS.get(maps, TARGETS[MAPS])}. "
+        f"Forward-feasible: a forward path exists (`benchmarks/{FEASIBILITY.get(maps, FEASIBILITY[MAPS])}`)."
+        f"{gear}{extra}"
         f"{policy_note(rows, args.checkpoint)} "
         f"{machine_line()}.{partial}\n\n{table}\n"))
 
