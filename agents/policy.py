@@ -43,6 +43,9 @@ STATIC = CHECKPOINTS / "polamp_ppo_static.zip"
 # the moving-car campaign's best (predictive lidar, trained at 0.3 m among one to eleven cars and the
 # planners' queries); it lifted POLAMP-RRT on Map1-3 from 57-69 % to 81-84 %
 DYNAMIC = CHECKPOINTS / "polamp_ppo_dynamic.zip"
+# a car with reverse gear (the reverse stages, then the static one with reverse: 90 % at 0.3 m); plan with
+# it under reverse: True (polamp plan --reverse --checkpoint it)
+REVERSE = CHECKPOINTS / "polamp_ppo_reverse.zip"
 # the policy the planners and the sweeps use when given none; it changes only with the committed
 # sweeps rerun for it (their rows record their checkpoint's sha256)
 PLANNERS_DEFAULT = DYNAMIC

@@ -8,10 +8,10 @@ The sets are the stages' validation sets (``agents.train.stage``): the empty sta
 (1-11 moving cars), the planners' logged queries, twelve 40 x 40 m windows of Map2 and Map3 that
 no stage trains on, the reverse stage's goals all around and the lots stage's small stall lots
 (these two for a policy trained with reverse gear; the forward-only ones cannot drive that car).
-Each policy drives the env it was trained in (the options its checkpoint records) with 300 steps
-an episode. Results go to benchmarks/results/policy_sets.json, keyed by the checkpoint's sha256,
-the set and the tolerance: a rerun evaluates only what is missing. Writes the BENCHMARKS.md
-section ``policy_sets``.
+Each policy drives the env it was trained in (the options its checkpoint records, reverse gear
+included) with 300 steps an episode. Results go to benchmarks/results/policy_sets.json, keyed by
+the checkpoint's sha256, the set and the tolerance: a rerun evaluates only what is missing.
+Writes the BENCHMARKS.md section ``policy_sets``.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import math
 from pathlib import Path
 
 from agents.evaluate import evaluate, sb3_policy
-from agents.policy import DYNAMIC, SHIPPED, STATIC, load_policy, trained_env_config
+from agents.policy import DYNAMIC, REVERSE, SHIPPED, STATIC, load_policy, trained_env_config
 from agents.train import QUERY_VALIDATION, stage
 from planning import checkpoint_id
 from report import BENCHMARKS_MD, ROOT, machine_line, shown, write_section
@@ -30,7 +30,7 @@ from report import BENCHMARKS_MD, ROOT, machine_line, shown, write_section
 RESULTS = ROOT / "benchmarks" / "results" / "policy_sets.json"
 TOLERANCE = (0.3, math.radians(10.0))  # the paper's: 0.3 m, 10 degrees
 MAX_STEPS = 300  # the training's episode limit (TrainSettings.max_steps)
-POLICIES = (SHIPPED, STATIC, DYNAMIC)
+POLICIES = (SHIPPED, STATIC, DYNAMIC, REVERSE)
 WINDOWS = [f"map{m}-window{k}" for m in (2, 3) for k in range(6)]
 
 
@@ -57,23 +57,24 @@ def reverses(config: dict) -> bool:
 
 
 def evaluate_set(path: Path, name: str) -> dict | None:
-    """One policy on one set, or None where the set's car is another gear than the policy's."""
+    """One policy on one set, or None where the set needs reverse gear and the policy drives forward
+    only (a reverse policy drives every set in its car, as it trained the static stage)."""
     model = load_policy(path)
     trained = trained_env_config(model) or {}
     scenes, env = task_set(name)
-    if reverses(env) != reverses(trained):
+    if reverses(env) and not reverses(trained):
         return None
     config = {**env, **trained, "max_steps": MAX_STEPS,
               "goal_tolerance": {"distance": TOLERANCE[0], "heading": TOLERANCE[1]}}
     result = evaluate(sb3_policy(model), scenes, config, name=name)
     return {"tasks": result.tasks, "success": result.success_rate, "collision": result.collision_rate,
-            "timeout": result.timeout_rate}
+            "timeout": result.timeout_rate, "reversed": result.reversed_rate}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policies", default=",".join(str(p) for p in POLICIES),
-                        help="comma-separated checkpoints (default: the three shipped policies)")
+                        help="comma-separated checkpoints (default: the four shipped policies)")
     parser.add_argument("--sets", default=",".join(SETS), help=f"comma-separated, of {', '.join(SETS)}")
     parser.add_argument("--results", type=Path, default=RESULTS)
     parser.add_argument("--out", type=Path, default=BENCHMARKS_MD)
@@ -103,14 +104,16 @@ def main() -> None:
         cells = []
         for name in sets:
             r = entry["sets"][f"{name} ({tol})"]
+            back = f", {100 * r['reversed']:.1f} % backed up" if r and r.get("reversed") else ""
             cells.append("n/a (other gear)" if r is None else
-                         f"{100 * r['success']:.1f} % ({100 * r['collision']:.1f} % coll., {r['tasks']})")
+                         f"{100 * r['success']:.1f} % ({100 * r['collision']:.1f} % coll.{back}, {r['tasks']})")
         lines.append(f"| `{entry['file']}` | {checkpoint_id(path)} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
     print(table)
     write_section(args.out, "policy_sets", (
         "## The shipped policies on every validation set (`python benchmarks/policy_sets.py`)\n\n"
-        f"Success at {tol} (collisions, tasks), each policy in the env its checkpoint records; the sets are the "
+        f"Success at {tol} (collisions, the share of episodes that drove backwards faster than 0.5 m/s where "
+        f"any did, tasks), each policy in the env its checkpoint records; the sets are the "
         "curriculum's validation sets (`agents.train.stage`) and 40 x 40 m windows of Map2 and Map3 that no stage "
         f"trains on (their tasks are not checked for solvability). {machine_line()}.\n\n{table}\n"))
 

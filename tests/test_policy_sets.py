@@ -34,9 +34,17 @@ def test_bad_input_names_the_problem(policy_sets, flags, message, tmp_path, monk
 
 
 def test_a_forward_policy_is_not_driven_on_the_reverse_set(policy_sets, monkeypatch):
-    from agents.policy import STATIC
+    from types import SimpleNamespace
+
+    from agents.policy import REVERSE, STATIC
 
     monkeypatch.setattr(policy_sets, "evaluate", lambda *a, **k: pytest.fail("a set of the other gear was driven"))
     assert policy_sets.evaluate_set(STATIC, "reverse") is None
     assert policy_sets.task_set("reverse")[1]["reverse"] is True
     assert len(policy_sets.task_set("map windows")[0]) == 12
+    # a reverse policy drives a forward set in its own car (as its static stage trained)
+    driven = []
+    monkeypatch.setattr(policy_sets, "evaluate", lambda policy, scenes, config, name: driven.append(config) or
+                        SimpleNamespace(tasks=240, success_rate=0.5, collision_rate=0.1, timeout_rate=0.4))
+    assert policy_sets.evaluate_set(REVERSE, "static")["success"] == 0.5
+    assert driven[0]["reverse"] is True and driven[0]["goal_tolerance"]["distance"] == 0.3
