@@ -50,7 +50,7 @@ from polamp_env.config import POLICY_KEYS
 from polamp_env.sb3 import PolampVecEnv
 from scenarios.generators import sample_empty_task
 from scenarios.kinematics import wrap_angle
-from scenarios.scene import Scene
+from scenarios.scene import Box, Scene, Task
 
 # 1.0 -> 0.6 -> 0.3 m collapsed a policy from 70 % to 4 % success at 0.3 m (a run of 2026-12-14):
 # an intermediate step lets it learn to pass the goal closer before misses stop counting
@@ -113,6 +113,38 @@ def by_bearing(scene: Scene, name: str, low: float, high: float) -> Scene:
     return Scene(name, scene.size, tasks=tuple(t for t in scene.tasks if low <= abs(goal_bearing(t)) <= high))
 
 
+# the corridor stage: goals ahead and behind in corridors too narrow to turn in (3.6 m, less than the
+# car is long, so it cannot turn round however it shunts): a goal behind is reached only by backing up
+# (in open maps the reverse stages' goals behind were reached by forward loops, which the reward prefers)
+CORRIDOR_WIDTH, CORRIDOR_PITCH, N_CORRIDORS = 3.6, 6.0, 6
+CORRIDOR_MAP = (40.0, CORRIDOR_PITCH * N_CORRIDORS)
+
+
+@functools.lru_cache(maxsize=4)
+def corridor_tasks(name: str, n: int, seed: int, distance: tuple[float, float] = (3.0, 12.0)) -> Scene:
+    """``n`` seeded tasks in ``N_CORRIDORS`` parallel corridors along x: start and goal in one
+    corridor at rest, headed along it (either way, within 0.1 rad) and near its centre line, the goal
+    ``distance`` m ahead or behind (half each)."""
+    rng = np.random.default_rng(seed)
+    (length, height), wall = CORRIDOR_MAP, CORRIDOR_PITCH - CORRIDOR_WIDTH
+    # walls between the corridors, and half as thick ones along the map's bottom and top edges
+    inner = [Box(length / 2, k * CORRIDOR_PITCH, 0.0, length, wall) for k in range(1, N_CORRIDORS)]
+    bottom, top = (Box(length / 2, y, 0.0, length, wall / 2) for y in (wall / 4, height - wall / 4))
+    boxes = (bottom, *inner, top)
+    tasks = []
+    while len(tasks) < n:
+        centre = (int(rng.integers(N_CORRIDORS)) + 0.5) * CORRIDOR_PITCH
+        heading = math.pi * int(rng.integers(2))
+        along = rng.uniform(*distance) * (1 if rng.random() < 0.5 else -1) * math.cos(heading)
+        x0 = rng.uniform(8.0, CORRIDOR_MAP[0] - 8.0)
+        if not 7.0 <= x0 + along <= CORRIDOR_MAP[0] - 7.0:
+            continue
+        start = [x0, centre + rng.uniform(-0.3, 0.3), wrap_angle(heading + rng.uniform(-0.1, 0.1)), 0.0, 0.0]
+        goal = [x0 + along, centre + rng.uniform(-0.3, 0.3), wrap_angle(heading + rng.uniform(-0.1, 0.1)), 0.0, 0.0]
+        tasks.append(Task(start, goal))
+    return Scene(name, CORRIDOR_MAP, boxes, tuple(tasks))
+
+
 # the parking-lot stage (issue 13): small lots of ``scenarios.lots.stall_lot``'s kind (one or two aisles of 6-7 m,
 # 8-12 stalls a row, 30-80 % of them taken) with its four task kinds, reverse gear allowed: lot-stalls' manoeuvres
 # at the scale of one steer. The shipped evaluation lot (lot-stalls) is never trained on
@@ -162,10 +194,16 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
     from the planners' logged queries. The moving-car stages are validated on the same one-NPC
     sets and also report the traffic, planner-query and static validation sets. "reverse-near" and
     "reverse" drive with reverse gear on empty maps (``reverse_stage``), goals all around: near
-    ones, then near and far ones; "lots" parks with reverse gear in small stall lots (``lot_scenes``)."""
+    ones, then near and far ones; "reverse-corridor" backs up in corridors too narrow to turn in
+    (``corridor_tasks``); "lots" parks with reverse gear in small stall lots (``lot_scenes``)."""
     if name == "lots":
         return Stage("lots", list(lot_scenes("lots-train", 300, 5)), list(lot_scenes("lots-val", 30, 2029)), 0.90,
                      dict(LOT_ENV))
+    if name == "reverse-corridor":
+        validation = corridor_tasks("reverse-corridor-val", 500, 2027)
+        behind = by_bearing(validation, "reverse-corridor-val-behind", 3 * math.pi / 4, math.pi)
+        return Stage("reverse-corridor", [corridor_tasks("reverse-corridor-train", n_empty_tasks, 3)], [validation],
+                     0.90, {"reverse": True, "progress": "reeds_shepp"}, report={"behind": [behind]})
     if name == "reverse-near":
         return reverse_stage("reverse-near", REVERSE_NEAR, n_empty_tasks, 0.90)
     if name == "reverse":
@@ -192,8 +230,8 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
     if name == "queries":
         # 3000 query tasks beside the traffic stage's 9600 weighted draws: a quarter of the episodes
         return Stage("queries", traffic + one_npc + QUERY_TRAINING, validation, 0.85, report=report)
-    raise ValueError(f"unknown stage {name!r}: use empty, static, dynamic, traffic, queries, reverse-near, reverse "
-                     "or lots")
+    raise ValueError(f"unknown stage {name!r}: use empty, static, dynamic, traffic, queries, reverse-near, reverse, "
+                     "reverse-corridor or lots")
 
 
 @dataclass

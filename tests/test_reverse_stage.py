@@ -84,3 +84,22 @@ def test_the_lots_stage_parks_with_reverse_in_small_lots_of_every_task_kind():
     env.reset(seed=0)
     obs, *_ = env.step(np.zeros((4, 2)))
     assert obs.shape == (4, 49) and np.isfinite(obs).all()
+
+
+def test_the_corridor_stage_puts_half_its_goals_behind_in_corridors_too_narrow_to_turn_in():
+    from agents.train import CORRIDOR_WIDTH
+    from polamp_env import config as env_config
+    from scenarios.io import task_problems
+
+    current = stage("reverse-corridor", 400)
+    assert current.env == {"reverse": True, "progress": "reeds_shepp"}  # the map's border stays: corridor ends
+    car, _ = env_config.vehicle_model(env_config.default_config())
+    assert CORRIDOR_WIDTH < car.length  # the car cannot stand across it: it never turns round, however it shunts
+    scene = current.validation[0]
+    walls = scene.box_array()
+    gaps = np.diff(np.sort(np.r_[walls[:, 1] - walls[:, 4] / 2, walls[:, 1] + walls[:, 4] / 2]))[1::2]
+    assert np.allclose(gaps, CORRIDOR_WIDTH)  # between one wall's top and the next one's bottom
+    assert not any(task_problems(scene, k) for k in range(len(scene.tasks)))  # starts and goals are free
+    bearing, distance = bearings_and_distances(scene)
+    assert 0.4 < np.mean(bearing > 135) < 0.6 and 3.0 <= distance.min() and distance.max() <= 12.7
+    assert len(current.report["behind"][0].tasks) == np.count_nonzero(bearing > 135)
