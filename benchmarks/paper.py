@@ -22,7 +22,7 @@ from typing import IO
 
 import dynamic_maps
 import static_maps
-from planning import fmt, read_rows, scene_sha, summarise
+from planning import fmt, made_by, read_rows, scene_sha, summarise
 
 # the paper's static table: SR in %, then TTR, samples and time in % of POLAMP-RRT's on the same map
 PAPER_STATIC = {
@@ -59,15 +59,19 @@ def load(folder: Path | str) -> Results:
     folder = Path(folder)
     if not folder.is_dir():
         raise FileNotFoundError(f"no results folder {folder}")
-    files = {kind: sorted(folder.glob(f"{kind}*.jsonl")) for kind in KINDS}
+    # the paper's rows only: a sweep on another scene (lot-stalls) or with reverse gear has a file here too
+    files = {kind: [p for p in sorted(folder.glob(f"{kind}*.jsonl")) if any(map(paper_row, read_rows(p)))]
+             for kind in KINDS}
     feasibility = folder / "forward_feasibility.json"
     feasible = json.loads(feasibility.read_text()) if feasibility.exists() else {}
     return Results(folder, files, _series(files["static_maps"], static_maps.PLANNERS),
                    _series(files["dynamic_maps"], dynamic_maps.PLANNERS), feasible)
 
 
-def _made(row: dict) -> tuple:
-    return row["checkpoint"], row["time_limit"], json.dumps(row["settings"], sort_keys=True)
+def paper_row(row: dict) -> bool:
+    """Whether a sweep row is one of the paper's experiments: Map1-3 (with or without moving cars),
+    driven forward only."""
+    return not row["reverse"] and row["scene"].split("-dyn-")[0] in static_maps.MAPS
 
 
 def _series(paths: list[Path], table: tuple) -> dict[str, list[dict]]:
@@ -77,15 +81,17 @@ def _series(paths: list[Path], table: tuple) -> dict[str, list[dict]]:
     groups: dict[str, dict[tuple, list[dict]]] = {}
     for path in paths:
         for row in read_rows(path):
-            groups.setdefault(row["planner"], {}).setdefault(_made(row), []).append(row)
+            groups.setdefault(row["planner"], {}).setdefault(made_by(row), []).append(row)
     order = [p for p, _ in table if p in groups] + sorted(set(groups) - set(LABEL))
     out = {}
     for p in order:
         for made, rows in groups[p].items():
             label = LABEL.get(p, p)
             if len(groups[p]) > 1:
+                # what tells them apart (made_by: a classical baseline's rows name no checkpoint)
                 settings = "" if made[2] == "{}" else f", {made[2]}"
-                label = f"{label} ({made[1]:g} s, checkpoint {made[0][:8]}{settings})"
+                policy = f", checkpoint {made[0][:8]}" if made[0] else ""
+                label = f"{label} ({made[1]:g} s{policy}{settings})"
             out[label] = rows
     return out
 

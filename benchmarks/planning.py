@@ -131,7 +131,7 @@ def planner_sha(planner: str, settings: dict) -> str:
     return hashlib.sha256(json.dumps(full, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-def _made(row: dict) -> tuple:
+def made_by(row: dict) -> tuple:
     """What made ``row`` besides its query: the checkpoint (only for a planner that steers with
     a policy: a classical baseline's rows hold whichever default the sweep had, and stay valid
     when it changes), the time limit and the settings."""
@@ -140,7 +140,7 @@ def _made(row: dict) -> tuple:
 
 
 def _key(row: dict) -> tuple:
-    return tuple(row[k] for k in QUERY_KEYS) + (row["scene_sha"], row.get("planner_sha")) + _made(row)
+    return tuple(row[k] for k in QUERY_KEYS) + (row["scene_sha"], row.get("planner_sha")) + made_by(row)
 
 
 def _describe(row: dict) -> str:
@@ -224,7 +224,7 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
             f"(planner_sha {changed[0]['planner_sha']}, now {full[changed[0]['planner']]}): a default in the code "
             f"changed since they were made. One results file holds one setting's rows: give this run its own file "
             f"(--results), or delete {results} to redo it.")
-    others = [r for r in rows if _made(r) != _made({**made, "planner": r["planner"]})]
+    others = [r for r in rows if made_by(r) != made_by({**made, "planner": r["planner"]})]
     if others:
         own = results.with_name(f"{results.stem}-{made['checkpoint'][:8]}-t{time_limit:g}{results.suffix}")
         raise ResultsError(
@@ -420,4 +420,4 @@ def fmt(value, spec: str) -> str:
 
 
 __all__ = ["run_sweep", "plan_query", "read_rows", "sweep", "sweep_parser", "command_flags", "summarise", "fmt",
-           "checkpoint_id", "checkpoint_path", "made_with", "planner_sha", "ResultsError"]
+           "checkpoint_id", "checkpoint_path", "made_with", "made_by", "planner_sha", "ResultsError"]

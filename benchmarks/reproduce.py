@@ -58,6 +58,9 @@ class Sweep:
     tasks: int | None = None
     counts: str | None = None
     time_limit: float = DEFAULT_TIME_LIMIT
+    maps: tuple[str, ...] | None = None  # other scenes than the script's maps (lot-stalls)
+    reverse: bool = False
+    checkpoint: str | None = None  # the policy, if not the planners' default
 
     @property
     def module(self):
@@ -66,7 +69,9 @@ class Sweep:
     @property
     def name(self) -> str:
         """The results file's stem and the script's BENCHMARKS.md section."""
-        return static_maps.results_name(self.planners, self.module.PLANNERS, self.module.DEFAULT, self.kind)
+        other = {"maps": self.maps} if self.maps else {}
+        return static_maps.results_name(self.planners, self.module.PLANNERS, self.module.DEFAULT, self.kind,
+                                        reverse=self.reverse, **other)
 
     def flags(self) -> list[str]:
         out = [] if tuple(self.planners) == self.module.DEFAULT else ["--planners", ",".join(self.planners)]
@@ -74,7 +79,10 @@ class Sweep:
                             ("--tasks", self.tasks), ("--counts", self.counts)):
             if value is not None:
                 out += [flag, str(value)]
-        return out + ([] if self.time_limit == DEFAULT_TIME_LIMIT else ["--time-limit", f"{self.time_limit:g}"])
+        out += [] if self.time_limit == DEFAULT_TIME_LIMIT else ["--time-limit", f"{self.time_limit:g}"]
+        out += ["--maps", ",".join(self.maps)] if self.maps else []
+        out += ["--checkpoint", self.checkpoint] if self.checkpoint else []
+        return out + (["--reverse"] if self.reverse else [])
 
     def command(self) -> str:
         return " ".join([f"python benchmarks/{self.kind}.py", *self.flags()])
@@ -103,6 +111,9 @@ SWEEPS = (
     Sweep("dynamic_maps", ("astar-cmp",), counts=ALL_COUNTS, time_limit=20),
     Sweep("dynamic_maps", ("rrt-dwa",), repeats=10, counts=ALL_COUNTS),
     Sweep("dynamic_maps", ("rrtx-dubins",), repeats=10, counts=ALL_COUNTS),
+    # not the paper's: the parking lot with stalls, with reverse gear and the shipped reverse policy
+    Sweep("static_maps", ("rrt", "astar"), repeats=5, maps=("lot-stalls",), reverse=True,
+          checkpoint="agents/checkpoints/polamp_ppo_reverse.zip"),
 )
 SMOKE = (
     Sweep("static_maps", ("rrt", "astar-cmp"), repeats=1, tasks=1, time_limit=5),
@@ -116,8 +127,9 @@ def check(sweep: Sweep, path: Path) -> list[str]:
     or another version of a scene."""
     rows = read_rows(path)
     problems = []
-    shipped = checkpoint_id(None)
-    for key, want in (("checkpoint", shipped), ("time_limit", float(sweep.time_limit)), ("settings", {})):
+    shipped = checkpoint_id(None if sweep.checkpoint is None else ROOT / sweep.checkpoint)
+    for key, want in (("checkpoint", shipped), ("time_limit", float(sweep.time_limit)), ("settings", {}),
+                      ("reverse", sweep.reverse)):
         # a classical baseline's rows hold the checkpoint default of their day, which changes nothing
         other = sorted({str(r[key]) for r in rows
                         if r[key] != want and (key != "checkpoint" or steers_with_policy(r["planner"]))})

@@ -93,3 +93,24 @@ def test_polamp_reproduce_runs_the_script():
     done = subprocess.run([sys.executable, "-m", "polamp.cli", "reproduce", "--report-only", "--results", "/nowhere"],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and "--results /nowhere: no such folder" in done.stderr
+
+
+def test_the_papers_tables_take_the_papers_rows_only_and_one_series_per_setting(reproduce, tmp_path):
+    """A classical baseline's rows made under two default policies are one series (its motion owes
+    nothing to the policy); a sweep on lot-stalls with reverse gear stays out of the paper's tables."""
+    import json
+
+    planning, paper = sys.modules["planning"], reproduce.paper  # imported with reproduce.py
+
+    def row(planner, scene, task, checkpoint, reverse=False):
+        return {"planner": planner, "scene": scene, "task": task, "seed": 0, "success": True, "time_to_reach_s": 30.0,
+                "samples": 100, "rollouts": 100, "runtime_s": 1.0, "checkpoint": checkpoint, "time_limit": 60.0,
+                "settings": {}, "reverse": reverse, "scene_sha": planning.scene_sha(scene)}
+
+    dwa = [row("rrt-dwa", "map1", 0, "aaaa"), row("rrt-dwa", "map1", 1, "bbbb")]
+    lot = [row("rrt", "lot-stalls", 0, "cccc", reverse=True)]
+    for name, rows in (("static_maps-rrt-dwa", dwa), ("static_maps-on-lot-stalls-reverse", lot)):
+        (tmp_path / f"{name}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    results = paper.load(tmp_path)
+    assert [p.name for p in results.files["static_maps"]] == ["static_maps-rrt-dwa.jsonl"]
+    assert list(results.static) == ["RRT-DWA"] and len(results.static["RRT-DWA"]) == 2
