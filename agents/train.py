@@ -109,8 +109,10 @@ def goal_bearing(task) -> float:
 
 
 def by_bearing(scene: Scene, name: str, low: float, high: float) -> Scene:
-    """The tasks of ``scene`` whose goal bearing is in [low, high] radians either side (``goal_bearing``)."""
-    return Scene(name, scene.size, tasks=tuple(t for t in scene.tasks if low <= abs(goal_bearing(t)) <= high))
+    """The tasks of ``scene`` whose goal bearing is in [low, high] radians either side (``goal_bearing``),
+    on the same map (its boxes and polygons)."""
+    tasks = tuple(t for t in scene.tasks if low <= abs(goal_bearing(t)) <= high)
+    return dataclasses.replace(scene, name=name, tasks=tasks)
 
 
 # the corridor stage: goals ahead and behind in corridors too narrow to turn in (3.6 m, less than the

@@ -102,4 +102,6 @@ def test_the_corridor_stage_puts_half_its_goals_behind_in_corridors_too_narrow_t
     assert not any(task_problems(scene, k) for k in range(len(scene.tasks)))  # starts and goals are free
     bearing, distance = bearings_and_distances(scene)
     assert 0.4 < np.mean(bearing > 135) < 0.6 and 3.0 <= distance.min() and distance.max() <= 12.7
-    assert len(current.report["behind"][0].tasks) == np.count_nonzero(bearing > 135)
+    behind = current.report["behind"][0]
+    assert len(behind.tasks) == np.count_nonzero(bearing > 135)
+    assert behind.box_array().tolist() == walls.tolist()  # reported in the same corridors, not an empty map
