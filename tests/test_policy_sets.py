@@ -45,6 +45,7 @@ def test_a_forward_policy_is_not_driven_on_the_reverse_set(policy_sets, monkeypa
     # a reverse policy drives a forward set in its own car (as its static stage trained)
     driven = []
     monkeypatch.setattr(policy_sets, "evaluate", lambda policy, scenes, config, name: driven.append(config) or
-                        SimpleNamespace(tasks=240, success_rate=0.5, collision_rate=0.1, timeout_rate=0.4))
+                        SimpleNamespace(tasks=240, success_rate=0.5, collision_rate=0.1, timeout_rate=0.4,
+                                                        reversed_rate=0.0))
     assert policy_sets.evaluate_set(REVERSE, "static")["success"] == 0.5
     assert driven[0]["reverse"] is True and driven[0]["goal_tolerance"]["distance"] == 0.3
