@@ -17,6 +17,7 @@ Writes the BENCHMARKS.md section ``policy_sets``.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 from pathlib import Path
@@ -56,10 +57,16 @@ def reverses(config: dict) -> bool:
     return bool(config.get("reverse", False))
 
 
+@functools.lru_cache(maxsize=1)
+def policy(path: Path):
+    """A checkpoint's model, loaded once for all its sets (the sets run one policy at a time)."""
+    return load_policy(path)
+
+
 def evaluate_set(path: Path, name: str) -> dict | None:
     """One policy on one set, or None where the set needs reverse gear and the policy drives forward
     only (a reverse policy drives every set in its car, as it trained the static stage)."""
-    model = load_policy(path)
+    model = policy(path)
     trained = trained_env_config(model) or {}
     scenes, env = task_set(name)
     if reverses(env) and not reverses(trained):
