@@ -43,6 +43,11 @@ class Demos:
         data = np.load(path, allow_pickle=True)
         return cls(data["obs"], data["actions"], list(data["tasks"]))
 
+    @classmethod
+    def concatenate(cls, parts: list[Demos]) -> Demos:
+        return cls(np.concatenate([d.obs for d in parts]), np.concatenate([d.actions for d in parts]),
+                   [t for d in parts for t in d.tasks])
+
     @property
     def solved(self) -> float:
         return float(np.mean([t["solved"] for t in self.tasks])) if self.tasks else 0.0
@@ -74,13 +79,15 @@ def car_config(config: dict) -> dict:
 
 def expert_demos(task_sets: list[str | Scene], config: dict | None = None, tasks_per_set: int | None = None,
                  tolerance: tuple[float, float] = (0.3, math.pi / 18), time_limit: float = 5.0,
-                 progress: bool = True) -> Demos:
-    """Solve the first ``tasks_per_set`` tasks of each set with the expert and replay them in
-    the env of ``config`` (the training env's options: observation channels, max_steps)."""
+                 progress: bool = True, max_tasks: int | None = None) -> Demos:
+    """Solve the first ``tasks_per_set`` tasks of each set (the first ``max_tasks`` of those in
+    all) with the expert and replay them in the env of ``config`` (the training env's options:
+    observation channels, max_steps)."""
     config = dict(config or {})
     obs, actions, record = [], [], []
     scenes = [scenarios.load(s) if isinstance(s, str) else s for s in task_sets]
     jobs = [(scene, j) for scene in scenes for j in range(min(len(scene.tasks), tasks_per_set or len(scene.tasks)))]
+    jobs = jobs[:max_tasks]
     for scene, j in tqdm(jobs, desc="expert demonstrations", unit="task", disable=not progress):
         task = scene.tasks[j]
         started = time.perf_counter()

@@ -109,7 +109,8 @@ def _imitate(args: argparse.Namespace) -> int:
     from polamp.imitate import ImitationSettings, imitate
 
     env = json.loads(args.env_config)
-    settings = ImitationSettings(stage=args.stage, tasks_per_set=args.tasks_per_set, epochs=args.epochs,
+    settings = ImitationSettings(stage=args.stage, tasks_per_set=args.tasks_per_set,
+                                 tasks_per_stage=args.tasks_per_stage, epochs=args.epochs,
                                  expert_time_limit=args.expert_time_limit,
                                  learning_rate=args.learning_rate, env=tuple(sorted(env.items())),
                                  init_from=None if args.init_from is None else str(args.init_from), seed=args.seed)
@@ -308,8 +309,10 @@ def main(argv: list[str] | None = None) -> int:
     imit = sub.add_parser("imitate", help="behaviour-clone the policy from A*-CMP's demonstrations (then fine-tune "
                                           "with polamp train --init-from RUN/bc.zip)")
     imit.add_argument("--run", type=Path, required=True, help="run folder (demonstrations, bc.zip, record.json)")
-    imit.add_argument("--stage", default="dynamic", help="the curriculum stage whose training tasks the expert solves")
+    imit.add_argument("--stage", default="dynamic",
+                      help="the curriculum stage whose training tasks the expert solves, or several joined by commas")
     imit.add_argument("--tasks-per-set", type=int, default=150)
+    imit.add_argument("--tasks-per-stage", type=int, default=None, help="at most this many expert tasks a stage")
     imit.add_argument("--expert-time-limit", type=float, default=5.0, help="seconds of search per expert task")
     imit.add_argument("--epochs", type=int, default=30)
     imit.add_argument("--learning-rate", type=float, default=3e-4)

@@ -1,9 +1,10 @@
 """``polamp imitate``: warm-start the steering policy from an expert that knows the moving cars.
 
-1. Demonstrations: A*-CMP's local solver on a stage's training tasks, replayed in the training
-   env (``planners.expert``), cached in the run folder.
+1. Demonstrations: A*-CMP's local solver on the training tasks of one stage or several (say,
+   the stall lots beside the corridors, for a policy that backs up), each replayed in its stage's
+   training env (``planners.expert``), cached in the run folder.
 2. Behaviour cloning of the policy mean (``agents.imitation``), starting from ``init_from``.
-3. Validation on the stage's validation sets, at the stage's first tolerance and the paper's.
+3. Validation on each stage's validation sets, at the first tolerance and the paper's.
 
 The result, ``<run>/bc.zip``, is a full SB3 checkpoint for ``polamp train --init-from`` (PPO
 fine-tuning). ``<run>/record.json`` holds the settings, the expert's solve rate, the losses and
@@ -27,8 +28,9 @@ from planners.expert import Demos, expert_demos
 
 @dataclass(frozen=True)
 class ImitationSettings:
-    stage: str = "dynamic"
-    tasks_per_set: int = 150       # expert tasks from each of the stage's training sets
+    stage: str = "dynamic"         # a curriculum stage, or several joined by commas
+    tasks_per_set: int = 150       # expert tasks from each of a stage's training sets
+    tasks_per_stage: int | None = None  # and at most this many from each stage
     expert_time_limit: float = 5.0  # s per task
     epochs: int = 30
     batch_size: int = 1024
@@ -49,33 +51,42 @@ def imitate(run_dir: str | Path, settings: ImitationSettings, log=print) -> dict
                          "use a new run folder")
     settings_path.write_text(json.dumps(wanted, indent=2))
     env_config = dict(settings.env)
-    current = stage(settings.stage)
+    stages = [stage(name) for name in settings.stage.split(",")]
     demos_path = run / "demos.npz"
     started = time.time()
     if demos_path.exists():
         demos = Demos.load(demos_path)
         log(f"reusing {len(demos.obs):,} demonstration steps from {demos_path}")
     else:
-        config = {**current.env, **env_config}
-        # each training set once, in the stage's order (a stage may list a set many times, and may hold
-        # Scenes rather than names)
-        sets = list({s if isinstance(s, str) else s.name: s for s in current.train}.values())
-        demos = expert_demos(sets, config, settings.tasks_per_set,
-                             time_limit=settings.expert_time_limit)
+        parts = []
+        for current in stages:
+            # each training set once, in the stage's order (a stage may list a set many times, and may
+            # hold Scenes rather than names)
+            sets = list({s if isinstance(s, str) else s.name: s for s in current.train}.values())
+            parts.append(expert_demos(sets, {**current.env, **env_config}, settings.tasks_per_set,
+                                      time_limit=settings.expert_time_limit, max_tasks=settings.tasks_per_stage))
+        demos = Demos.concatenate(parts)
         demos.save(demos_path)
     demo_seconds = time.time() - started
     log(f"expert solved {demos.solved:.1%} of {len(demos.tasks)} tasks: {len(demos.obs):,} steps")
-    train_settings = TrainSettings(stages=(settings.stage,), extra=env_config, init_from=settings.init_from,
-                                   seed=settings.seed)
-    venv = stage_env(current, train_settings, TOLERANCES[0], settings.seed)
+    train_settings = TrainSettings(stages=tuple(c.name for c in stages), extra=env_config,
+                                   init_from=settings.init_from, seed=settings.seed)
+    venv = stage_env(stages[0], train_settings, TOLERANCES[0], settings.seed)
     model = new_model(venv, train_settings)
     tolerances = (TOLERANCES[0], TOLERANCES[-1])
-    before = {f"{t[0]:g} m": validate(model, current, train_settings, t).success_rate for t in tolerances}
+
+    def validations() -> dict:
+        rates = {f"{c.name} {t[0]:g} m": validate(model, c, train_settings, t).success_rate
+                 for c in stages for t in tolerances}
+        # one stage keeps the record's old keys
+        return {k.split(" ", 1)[1]: v for k, v in rates.items()} if len(stages) == 1 else rates
+
+    before = validations()
     started = time.time()
     losses = behaviour_clone(model, demos.obs, demos.actions, settings.epochs, settings.batch_size,
                              settings.learning_rate, settings.seed)
     bc_seconds = time.time() - started
-    after = {f"{t[0]:g} m": validate(model, current, train_settings, t).success_rate for t in tolerances}
+    after = validations()
     model.save(run / "bc.zip")
     reached = sum(t["reached"] for t in demos.tasks) / max(len(demos.tasks), 1)
     record = {"settings": wanted, "expert_solved": demos.solved, "expert_reached": reached,

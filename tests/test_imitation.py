@@ -137,3 +137,29 @@ def test_the_expert_drives_the_training_envs_car_reverse_gear_included():
     assert demos.tasks[0]["solved"] and demos.tasks[0]["reached"]
     speed = demos.obs[:, 39 + FEATURES.index("v")]  # after the 39 lidar beams: v / v_max
     assert speed.min() < -0.1, "the demonstration never backs up"
+
+
+def test_imitation_from_two_stages_drives_each_in_its_own_env(tmp_path, monkeypatch):
+    """``polamp imitate --stage a,b``: each stage's tasks are demonstrated in that stage's env (here
+    only b has reverse gear, and only b's reverse-in task is solved), at most tasks_per_stage of
+    each, and the record validates each stage."""
+    import polamp.imitate as imitate_module
+    from agents.train import Stage
+    from polamp.imitate import ImitationSettings, imitate
+    from scenarios.lots import stall_lot
+
+    forward = crossing_scene()
+    lot = stall_lot(np.random.default_rng(3), rows=2, stalls_per_row=8, tasks={"reverse-in": 1})
+    stages = {"a": Stage("a", [forward, forward], [forward], 0.9),
+              "b": Stage("b", [lot], [lot], 0.9, {"reverse": True})}
+    monkeypatch.setattr(imitate_module, "stage", stages.__getitem__)
+    settings = ImitationSettings(stage="a,b", tasks_per_set=5, tasks_per_stage=1, expert_time_limit=60.0, epochs=2,
+                                 env=(("max_steps", 300),))
+    record = imitate(tmp_path, settings, log=lambda *_: None)
+    assert record["expert_solved"] == 1.0  # the lot's reverse-in task too, so b's env reversed
+    assert sorted(record["validation_after"]) == ["a 0.3 m", "a 1 m", "b 0.3 m", "b 1 m"]
+    from planners.expert import Demos
+    tasks = Demos.load(tmp_path / "demos.npz").tasks
+    assert [t["scene"] for t in tasks] == ["crossing", lot.name]  # one task a stage, the set listed twice once
+    with pytest.raises(ValueError, match="other settings"):
+        imitate(tmp_path, ImitationSettings(stage="a"), log=lambda *_: None)
