@@ -75,24 +75,27 @@ def imitate(run_dir: str | Path, settings: ImitationSettings, log=print) -> dict
     model = new_model(venv, train_settings)
     tolerances = (TOLERANCES[0], TOLERANCES[-1])
 
-    def validations() -> dict:
-        rates = {f"{c.name} {t[0]:g} m": validate(model, c, train_settings, t).success_rate
-                 for c in stages for t in tolerances}
-        # one stage keeps the record's old keys
-        return {k.split(" ", 1)[1]: v for k, v in rates.items()} if len(stages) == 1 else rates
+    def validations() -> tuple[dict, dict]:
+        """Success per stage and tolerance, and the collision and backing-up rates beside it."""
+        found = {f"{c.name} {t[0]:g} m": validate(model, c, train_settings, t) for c in stages for t in tolerances}
+        if len(stages) == 1:  # one stage keeps the record's old keys
+            found = {k.split(" ", 1)[1]: v for k, v in found.items()}
+        return ({k: e.success_rate for k, e in found.items()},
+                {k: {"collision": e.collision_rate, "reversed": e.reversed_rate} for k, e in found.items()})
 
-    before = validations()
+    before, outcomes_before = validations()
     started = time.time()
     losses = behaviour_clone(model, demos.obs, demos.actions, settings.epochs, settings.batch_size,
                              settings.learning_rate, settings.seed)
     bc_seconds = time.time() - started
-    after = validations()
+    after, outcomes_after = validations()
     model.save(run / "bc.zip")
     reached = sum(t["reached"] for t in demos.tasks) / max(len(demos.tasks), 1)
     record = {"settings": wanted, "expert_solved": demos.solved, "expert_reached": reached,
               "demo_steps": len(demos.obs),
               "demo_seconds": round(demo_seconds, 1), "bc_seconds": round(bc_seconds, 1), "losses": losses,
-              "validation_before": before, "validation_after": after}
+              "validation_before": before, "validation_after": after,
+              "outcomes_before": outcomes_before, "outcomes_after": outcomes_after}
     (run / "record.json").write_text(json.dumps(record, indent=2))
     log(f"validation success before {before}, after behaviour cloning {after}; wrote {run / 'bc.zip'}")
     return record

@@ -158,6 +158,7 @@ def test_imitation_from_two_stages_drives_each_in_its_own_env(tmp_path, monkeypa
     record = imitate(tmp_path, settings, log=lambda *_: None)
     assert record["expert_solved"] == 1.0  # the lot's reverse-in task too, so b's env reversed
     assert sorted(record["validation_after"]) == ["a 0.3 m", "a 1 m", "b 0.3 m", "b 1 m"]
+    assert set(record["outcomes_after"]["b 1 m"]) == {"collision", "reversed"}
     from planners.expert import Demos
     tasks = Demos.load(tmp_path / "demos.npz").tasks
     assert [t["scene"] for t in tasks] == ["crossing", lot.name]  # one task a stage, the set listed twice once
