@@ -315,20 +315,21 @@ class TrainSettings:
                                  f"{self.gradient_steps}, {self.learning_starts}, {self.action_noise}, {self.tau}")
 
 
-def policy_env(names: list[str], settings: TrainSettings) -> dict:
-    """The env options of the policy that the stages ``names`` train (``POLICY_KEYS`` of each stage's
-    env with ``settings.extra``), which its checkpoints record. One run trains one car: a reverse stage
-    after a forward one would change the observation's speed bound under the policy, so it must be a
-    new run (``--init-from`` the forward run's checkpoint)."""
+def policy_env(names: list[str | Stage], settings: TrainSettings) -> dict:
+    """The env options of the policy that the stages ``names`` (or Stages) train (``POLICY_KEYS`` of
+    each stage's env with ``settings.extra``), which its checkpoints record. One run trains one car: a
+    reverse stage after a forward one would change the observation's speed bound under the policy, so
+    it must be a new run (``--init-from`` the forward run's checkpoint)."""
     envs = {}
-    for name in names:
-        env = {**stage(name, 1).env, **settings.extra}
-        envs[name] = {k: v for k, v in env.items() if k in POLICY_KEYS}
+    for named in names:
+        current = stage(named, 1) if isinstance(named, str) else named
+        env = {**current.env, **settings.extra}
+        envs[current.name] = {k: v for k, v in env.items() if k in POLICY_KEYS}
     if len({json.dumps(e, sort_keys=True) for e in envs.values()}) > 1:
         listed = "; ".join(f"{name}: {env}" for name, env in envs.items())
         raise ValueError(f"the stages train different cars ({listed}): train them as separate runs, the second "
                          "with --init-from the first's checkpoint")
-    return envs[names[0]]
+    return next(iter(envs.values()))
 
 
 def checkpoint_steps(path: str | Path) -> int | None:

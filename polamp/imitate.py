@@ -22,7 +22,8 @@ from pathlib import Path
 import torch
 
 from agents.imitation import behaviour_clone
-from agents.train import TOLERANCES, TrainSettings, new_model, stage, stage_env, validate
+from agents.policy import stamp_env_config
+from agents.train import TOLERANCES, TrainSettings, new_model, policy_env, stage, stage_env, validate
 from planners.expert import Demos, expert_demos
 
 
@@ -52,6 +53,9 @@ def imitate(run_dir: str | Path, settings: ImitationSettings, log=print) -> dict
     settings_path.write_text(json.dumps(wanted, indent=2))
     env_config = dict(settings.env)
     stages = [stage(name) for name in settings.stage.split(",")]
+    train_settings = TrainSettings(stages=tuple(c.name for c in stages), extra=env_config,
+                                   init_from=settings.init_from, seed=settings.seed)
+    car = policy_env(stages, train_settings)  # refuses stages of two cars (say, one with reverse gear)
     demos_path = run / "demos.npz"
     started = time.time()
     if demos_path.exists():
@@ -69,10 +73,9 @@ def imitate(run_dir: str | Path, settings: ImitationSettings, log=print) -> dict
         demos.save(demos_path)
     demo_seconds = time.time() - started
     log(f"expert solved {demos.solved:.1%} of {len(demos.tasks)} tasks: {len(demos.obs):,} steps")
-    train_settings = TrainSettings(stages=tuple(c.name for c in stages), extra=env_config,
-                                   init_from=settings.init_from, seed=settings.seed)
     venv = stage_env(stages[0], train_settings, TOLERANCES[0], settings.seed)
     model = new_model(venv, train_settings)
+    stamp_env_config(model, car)  # bc.zip says which car it drives, as training's checkpoints do
     tolerances = (TOLERANCES[0], TOLERANCES[-1])
 
     def validations() -> tuple[dict, dict]:

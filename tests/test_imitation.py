@@ -140,27 +140,33 @@ def test_the_expert_drives_the_training_envs_car_reverse_gear_included():
 
 
 def test_imitation_from_two_stages_drives_each_in_its_own_env(tmp_path, monkeypatch):
-    """``polamp imitate --stage a,b``: each stage's tasks are demonstrated in that stage's env (here
-    only b has reverse gear, and only b's reverse-in task is solved), at most tasks_per_stage of
-    each, and the record validates each stage."""
+    """``polamp imitate --stage a,b``: each stage's tasks are demonstrated in that stage's env (a's
+    ends its episodes after 5 steps, b's does not), at most tasks_per_stage of each; the record
+    validates each stage, bc.zip says it drives with reverse gear, and stages of two cars (one
+    without reverse gear) are refused."""
     import polamp.imitate as imitate_module
+    from agents.policy import load_policy, trained_env_config
     from agents.train import Stage
+    from planners.expert import Demos
     from polamp.imitate import ImitationSettings, imitate
     from scenarios.lots import stall_lot
 
     forward = crossing_scene()
     lot = stall_lot(np.random.default_rng(3), rows=2, stalls_per_row=8, tasks={"reverse-in": 1})
-    stages = {"a": Stage("a", [forward, forward], [forward], 0.9),
-              "b": Stage("b", [lot], [lot], 0.9, {"reverse": True})}
+    stages = {"a": Stage("a", [forward, forward], [forward], 0.9, {"reverse": True, "max_steps": 5}),
+              "b": Stage("b", [lot], [lot], 0.9, {"reverse": True}),
+              "c": Stage("c", [lot], [lot], 0.9)}
     monkeypatch.setattr(imitate_module, "stage", stages.__getitem__)
-    settings = ImitationSettings(stage="a,b", tasks_per_set=5, tasks_per_stage=1, expert_time_limit=60.0, epochs=2,
-                                 env=(("max_steps", 300),))
+    settings = ImitationSettings(stage="a,b", tasks_per_set=5, tasks_per_stage=1, expert_time_limit=60.0, epochs=2)
     record = imitate(tmp_path, settings, log=lambda *_: None)
-    assert record["expert_solved"] == 1.0  # the lot's reverse-in task too, so b's env reversed
-    assert sorted(record["validation_after"]) == ["a 0.3 m", "a 1 m", "b 0.3 m", "b 1 m"]
-    assert set(record["outcomes_after"]["b 1 m"]) == {"collision", "reversed"}
-    from planners.expert import Demos
     tasks = Demos.load(tmp_path / "demos.npz").tasks
     assert [t["scene"] for t in tasks] == ["crossing", lot.name]  # one task a stage, the set listed twice once
+    assert not tasks[0]["reached"]  # cut at a's 5 steps
+    assert tasks[1]["solved"] and tasks[1]["reached"]  # the reverse-in task, in b's env with reverse gear
+    assert sorted(record["validation_after"]) == ["a 0.3 m", "a 1 m", "b 0.3 m", "b 1 m"]
+    assert set(record["outcomes_after"]["b 1 m"]) == {"collision", "reversed"}
+    assert trained_env_config(load_policy(tmp_path / "bc.zip")) == {"reverse": True}
     with pytest.raises(ValueError, match="other settings"):
         imitate(tmp_path, ImitationSettings(stage="a"), log=lambda *_: None)
+    with pytest.raises(ValueError, match="different cars"):
+        imitate(tmp_path / "mixed", ImitationSettings(stage="b,c"), log=lambda *_: None)
