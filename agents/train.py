@@ -167,6 +167,37 @@ def lot_scenes(name: str, n_lots: int, seed: int) -> tuple[Scene, ...]:
                  for k in range(n_lots))
 
 
+# the lot-arcs stage: what POLAMP-A* asks of its steer in a lot (benchmarks showed it: on lot-stalls every one of
+# its 24,532 backward primitives collided with the shipped reverse policy), the arcs of its motion primitives,
+# forward and backward, from the small lots' start and goal poses and from one primitive further on; these
+# constants are AStarSettings' defaults (speed, horizon, n_steering; tests/test_lot_arcs.py keeps them equal)
+ARC_SPEED, ARC_DURATION, ARC_STEERING = 2.0, 3.0, 7
+ARC_VALIDATION_PER_LOT = 20
+
+
+@functools.lru_cache(maxsize=4)
+def lot_arc_scenes(name: str, n_lots: int, seed: int, per_lot: int | None = None) -> tuple[Scene, ...]:
+    """The lots of ``lot_scenes(name, n_lots, seed)`` with the arcs' tasks instead of theirs
+    (``scenarios.generators.arc_tasks``; ``per_lot`` of them drawn, seeded, where given)."""
+    from scenarios.generators import arc_tasks
+    from scenarios.kinematics import VehicleLimits
+
+    rng = np.random.default_rng(seed)
+    gamma_max = VehicleLimits().gamma_max
+    speeds, steering = (ARC_SPEED, -ARC_SPEED), np.linspace(-gamma_max, gamma_max, ARC_STEERING)
+    scenes = []
+    for lot in lot_scenes(name, n_lots, seed):
+        poses = [p for t in lot.tasks for p in (t.start, t.goal)]
+        first = arc_tasks(lot, poses, speeds, steering, ARC_DURATION)
+        # one primitive further on from each pose, as the search's second expansions are
+        further = [first[i].goal for i in rng.choice(len(first), min(len(poses), len(first)), replace=False)]
+        tasks = first + arc_tasks(lot, further, speeds, steering, ARC_DURATION)
+        if per_lot is not None:
+            tasks = [tasks[i] for i in sorted(rng.choice(len(tasks), min(per_lot, len(tasks)), replace=False))]
+        scenes.append(dataclasses.replace(lot, name=lot.name.replace(name, f"{name}-arcs"), tasks=tuple(tasks)))
+    return tuple(scenes)
+
+
 def reverse_stage(name: str, distance: tuple[float, float], n_tasks: int, target: float) -> Stage:
     """A reverse stage: train on ``n_tasks`` goals at ``distance``, validate on 500 more, and report
     the validation tasks with the goal behind (bearing beyond 135 degrees) and beside (45-135)."""
@@ -197,10 +228,16 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
     sets and also report the traffic, planner-query and static validation sets. "reverse-near" and
     "reverse" drive with reverse gear on empty maps (``reverse_stage``), goals all around: near
     ones, then near and far ones; "reverse-corridor" backs up in corridors too narrow to turn in
-    (``corridor_tasks``); "lots" parks with reverse gear in small stall lots (``lot_scenes``)."""
+    (``corridor_tasks``); "lots" parks with reverse gear in small stall lots (``lot_scenes``), and
+    "lot-arcs" drives POLAMP-A*'s primitives there, forward and backward (``lot_arc_scenes``)."""
     if name == "lots":
         return Stage("lots", list(lot_scenes("lots-train", 300, 5)), list(lot_scenes("lots-val", 30, 2029)), 0.90,
                      dict(LOT_ENV))
+    if name == "lot-arcs":
+        validation = lot_arc_scenes("lots-val", 30, 2029, ARC_VALIDATION_PER_LOT)
+        behind = [by_bearing(v, f"{v.name}-behind", math.pi / 2, math.pi) for v in validation]
+        return Stage("lot-arcs", list(lot_arc_scenes("lots-train", 300, 5)), list(validation), 0.90, dict(LOT_ENV),
+                     report={"behind": behind})
     if name == "reverse-corridor":
         validation = corridor_tasks("reverse-corridor-val", 500, 2027)
         behind = by_bearing(validation, "reverse-corridor-val-behind", 3 * math.pi / 4, math.pi)
@@ -233,7 +270,7 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
         # 3000 query tasks beside the traffic stage's 9600 weighted draws: a quarter of the episodes
         return Stage("queries", traffic + one_npc + QUERY_TRAINING, validation, 0.85, report=report)
     raise ValueError(f"unknown stage {name!r}: use empty, static, dynamic, traffic, queries, reverse-near, reverse, "
-                     "reverse-corridor or lots")
+                     "reverse-corridor, lots or lot-arcs")
 
 
 @dataclass

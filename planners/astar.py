@@ -29,7 +29,7 @@ from planners.cost_to_go import CostToGo
 from planners.problem import Problem
 from planners.result import PlanResult
 from planners.search import PolicyLike, Search, SearchSettings, Steer, is_non_negative, is_positive, is_whole, require
-from scenarios.kinematics import arc
+from scenarios.kinematics import arc_ends
 
 HEURISTICS = ("map", "euclidean")
 
@@ -75,11 +75,7 @@ class POLAMPAStar(Search):
         """End poses (k, 5) of the primitives from ``node`` that leave the car free."""
         s, origin = self.settings, self.tree.states[node]
         speeds = [s.speed] + ([-min(s.speed, -self.problem.limits.v_min)] if self.reverse else [])
-        k = len(self.steering) * len(speeds)
-        x, y, theta = arc(np.full(k, origin[0]), np.full(k, origin[1]), np.full(k, origin[2]),
-                          np.repeat(speeds, len(self.steering)), np.tile(self.steering, len(speeds)), s.horizon,
-                          self.problem.car.wheelbase)
-        ends = np.column_stack([x, y, (theta + math.pi) % (2 * math.pi) - math.pi, np.zeros(k), np.zeros(k)])
+        ends = arc_ends(origin, speeds, self.steering, s.horizon, self.problem.car.wheelbase)
         return ends[[self.problem.pose_is_free(e) for e in ends]]
 
     def _key(self, state: np.ndarray, step: int) -> tuple[int, ...]:

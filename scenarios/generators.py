@@ -20,7 +20,17 @@ from typing import Sequence
 import numpy as np
 
 from scenarios.geometry import car_rect, corners_of, hits_any, inside_map, rects_overlap
-from scenarios.kinematics import CarShape, VehicleLimits, footprint, rear_axle_pose, rollout, step, wrap_angle
+from scenarios.kinematics import (
+    CarShape,
+    VehicleLimits,
+    arc,
+    arc_ends,
+    footprint,
+    rear_axle_pose,
+    rollout,
+    step,
+    wrap_angle,
+)
 from scenarios.scene import Box, NPCScript, Scene, Task
 
 MAX_TRIES = 100_000
@@ -40,6 +50,43 @@ def pose_is_free(state: np.ndarray, size: tuple[float, float], box_corners: np.n
 
 
 # ---------------------------------------------------------------- robot tasks
+
+ARC_CHECKS = 9  # poses checked along an arc, ends included (0.75 m apart on a 6 m arc)
+
+
+def free_arcs(poses, speeds: Sequence[float], steering: Sequence[float], duration: float, size: tuple[float, float],
+              box_corners: np.ndarray, shape: CarShape = CarShape()) -> np.ndarray:
+    """Whether the car stays inside the map and off every box along each arc of ``arc_ends``
+    from each of ``poses`` ((n, >=3) rows, or one pose), checked at ARC_CHECKS poses of each:
+    (n, arcs), or (arcs,) for one pose."""
+    poses = np.asarray(poses, dtype=np.float64)
+    one = poses.ndim == 1
+    poses = np.atleast_2d(poses)[:, None, None, :]                     # (n, 1, 1, >=3)
+    speeds, steering = np.asarray(speeds, dtype=np.float64), np.asarray(steering, dtype=np.float64)
+    v, g = np.repeat(speeds, len(steering))[:, None], np.tile(steering, len(speeds))[:, None]
+    t = np.linspace(0.0, duration, ARC_CHECKS)[None, :]
+    x, y, theta = arc(poses[..., 0], poses[..., 1], poses[..., 2], v, g, t, shape.wheelbase)
+    states = np.stack(np.broadcast_arrays(x, y, theta), axis=-1)     # (n, arcs, checks, 3)
+    free = inside_map(footprint(states, shape), size)
+    if len(box_corners):
+        free &= ~hits_any(car_rect(states, shape=shape), box_corners)
+    free = free.all(axis=-1)
+    return free[0] if one else free
+
+
+def arc_tasks(scene: Scene, poses: Sequence, speeds: Sequence[float], steering: Sequence[float], duration: float,
+              shape: CarShape = CarShape()) -> list[Task]:
+    """Tasks from each of ``poses`` (at rest) to each end of the arcs of ``arc_ends`` along which
+    the car stays free on ``scene`` (its boxes): the motion primitives POLAMP-A* asks its steer for."""
+    starts = [np.array([p[0], p[1], wrap_angle(p[2]), 0.0, 0.0]) for p in poses]
+    if not starts:
+        return []
+    free = free_arcs(np.array(starts), speeds, steering, duration, scene.size, corners_of(scene.boxes), shape)
+    tasks = []
+    for start, free_here in zip(starts, free):
+        ends = arc_ends(start, speeds, steering, duration, shape.wheelbase)
+        tasks.extend(Task(start, end) for end in ends[free_here])
+    return tasks
 
 def sample_empty_task(
     rng: np.random.Generator, size: tuple[float, float] = (40.0, 40.0), min_distance: float = 15.0,
