@@ -49,6 +49,7 @@ from polamp_env.batched import BatchedParkingEnv
 from polamp_env.config import POLICY_KEYS
 from polamp_env.sb3 import PolampVecEnv
 from scenarios.generators import sample_empty_task
+from scenarios.geometry import corners_of
 from scenarios.kinematics import wrap_angle
 from scenarios.scene import Box, Scene, Task
 
@@ -169,8 +170,10 @@ def lot_scenes(name: str, n_lots: int, seed: int) -> tuple[Scene, ...]:
 
 # the lot-arcs stage: what POLAMP-A* asks of its steer in a lot (benchmarks showed it: on lot-stalls every one of
 # its 24,532 backward primitives collided with the shipped reverse policy), the arcs of its motion primitives,
-# forward and backward, from the small lots' start and goal poses and from one primitive further on; these
-# constants are AStarSettings' defaults (speed, horizon, n_steering; tests/test_lot_arcs.py keeps them equal)
+# forward and backward, from the small lots' start and goal poses (at rest) and from one primitive further on,
+# arriving as the search's nodes do: still moving along that primitive (on lot-stalls the nodes' median speed is
+# 3.8 m/s) with its steering angle. The constants are AStarSettings' defaults (speed, horizon, n_steering;
+# tests/test_lot_arcs.py keeps them equal)
 ARC_SPEED, ARC_DURATION, ARC_STEERING = 2.0, 3.0, 7
 ARC_VALIDATION_PER_LOT = 20
 
@@ -179,19 +182,27 @@ ARC_VALIDATION_PER_LOT = 20
 def lot_arc_scenes(name: str, n_lots: int, seed: int, per_lot: int | None = None) -> tuple[Scene, ...]:
     """The lots of ``lot_scenes(name, n_lots, seed)`` with the arcs' tasks instead of theirs
     (``scenarios.generators.arc_tasks``; ``per_lot`` of them drawn, seeded, where given)."""
-    from scenarios.generators import arc_tasks
-    from scenarios.kinematics import VehicleLimits
+    from scenarios.generators import arc_tasks, free_arcs
+    from scenarios.kinematics import CarShape, VehicleLimits, arc_ends
 
     rng = np.random.default_rng(seed)
-    gamma_max = VehicleLimits().gamma_max
-    speeds, steering = (ARC_SPEED, -ARC_SPEED), np.linspace(-gamma_max, gamma_max, ARC_STEERING)
+    limits, wheelbase = VehicleLimits(), CarShape().wheelbase
+    speeds, steering = (ARC_SPEED, -ARC_SPEED), np.linspace(-limits.gamma_max, limits.gamma_max, ARC_STEERING)
+    arc_speed, arc_gamma = np.repeat(speeds, ARC_STEERING), np.tile(steering, len(speeds))  # arc_ends' order
     scenes = []
     for lot in lot_scenes(name, n_lots, seed):
-        poses = [p for t in lot.tasks for p in (t.start, t.goal)]
-        first = arc_tasks(lot, poses, speeds, steering, ARC_DURATION)
-        # one primitive further on from each pose, as the search's second expansions are
-        further = [first[i].goal for i in rng.choice(len(first), min(len(poses), len(first)), replace=False)]
-        tasks = first + arc_tasks(lot, further, speeds, steering, ARC_DURATION)
+        poses = np.array([p for t in lot.tasks for p in (t.start, t.goal)])
+        free = free_arcs(poses, speeds, steering, ARC_DURATION, lot.size, corners_of(lot.boxes))
+        further = []
+        for pose, free_here in zip(poses, free):
+            if free_here.any():
+                i = int(rng.choice(np.flatnonzero(free_here)))
+                state = arc_ends(pose, speeds, steering, ARC_DURATION, wheelbase)[i]
+                top = limits.v_max if arc_speed[i] > 0 else ARC_SPEED
+                state[3], state[4] = np.sign(arc_speed[i]) * rng.uniform(0.0, top), arc_gamma[i]
+                further.append(state)
+        tasks = arc_tasks(lot, poses, speeds, steering, ARC_DURATION) + arc_tasks(lot, further, speeds, steering,
+                                                                                 ARC_DURATION)
         if per_lot is not None:
             tasks = [tasks[i] for i in sorted(rng.choice(len(tasks), min(per_lot, len(tasks)), replace=False))]
         scenes.append(dataclasses.replace(lot, name=lot.name.replace(name, f"{name}-arcs"), tasks=tuple(tasks)))

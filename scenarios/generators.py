@@ -76,9 +76,10 @@ def free_arcs(poses, speeds: Sequence[float], steering: Sequence[float], duratio
 
 def arc_tasks(scene: Scene, poses: Sequence, speeds: Sequence[float], steering: Sequence[float], duration: float,
               shape: CarShape = CarShape()) -> list[Task]:
-    """Tasks from each of ``poses`` (at rest) to each end of the arcs of ``arc_ends`` along which
-    the car stays free on ``scene`` (its boxes): the motion primitives POLAMP-A* asks its steer for."""
-    starts = [np.array([p[0], p[1], wrap_angle(p[2]), 0.0, 0.0]) for p in poses]
+    """Tasks from each of ``poses`` (states, their speed and steering angle kept; or (x, y, theta), at rest)
+    to each end (at rest) of the arcs of ``arc_ends`` along which the car stays free on ``scene`` (its
+    boxes): the motion primitives POLAMP-A* asks its steer for."""
+    starts = [np.array([p[0], p[1], wrap_angle(p[2]), *(p[3:5] if len(p) >= 5 else (0.0, 0.0))]) for p in poses]
     if not starts:
         return []
     free = free_arcs(np.array(starts), speeds, steering, duration, scene.size, corners_of(scene.boxes), shape)

@@ -53,6 +53,7 @@ def test_the_lot_arcs_stage_asks_what_polamp_astar_asks_in_a_lot():
     from agents.train import ARC_DURATION, ARC_SPEED, ARC_STEERING, LOT_ENV, lot_arc_scenes, stage
     from planners.astar import AStarSettings, POLAMPAStar
     from planners.problem import Problem
+    from polamp_env.batched import BatchedParkingEnv
     from polamp_env.config import default_config, vehicle_model
 
     defaults = AStarSettings()
@@ -73,9 +74,17 @@ def test_the_lot_arcs_stage_asks_what_polamp_astar_asks_in_a_lot():
     assert sum(len(s.tasks) for s in current.validation) == 600
     behind = sum(len(s.tasks) for s in current.report["behind"])
     assert 0.3 < behind / 600 < 0.7  # about half the arcs back up
+    starts = np.array([t.start for s in current.validation for t in s.tasks])
+    assert 0.3 < np.mean(starts[:, 3] != 0.0) < 0.7  # half of them arrive moving, as the search's nodes do
+    assert starts[:, 3].max() <= 4.0 and starts[:, 3].min() >= -2.0 and np.abs(starts[:, 4]).max() <= math.pi / 6
     for scene in current.validation[:3]:
         corners = corners_of(scene.boxes)
         for t in scene.tasks:
-            assert t.start[3] == t.goal[3] == 0.0
+            assert t.goal[3] == t.goal[4] == 0.0
             assert pose_is_free(t.start, scene.size, corners) and pose_is_free(t.goal, scene.size, corners)
             assert math.dist(t.start[:2], t.goal[:2]) == pytest.approx(6.0, abs=1.3)  # chords of 6 m arcs
+    env = BatchedParkingEnv(len(starts), {"scene": list(current.validation), **current.env, "task_index": None})
+    pairs = [(i, t) for i, s in enumerate(current.validation) for t in s.tasks]
+    for j, (i, t) in enumerate(pairs):  # the env takes every start, moving ones too
+        env.reset_one(j, t, i)
+    np.testing.assert_allclose(env.state[:, 3], starts[:, 3])
