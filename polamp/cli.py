@@ -238,8 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--run", type=Path, default=Path("runs/polamp"), help="run folder (checkpoints, logs)")
     train.add_argument("--stages", default="empty,static,dynamic",
                        help="comma-separated, in order, of empty, static, dynamic, traffic, queries (forward) or "
-                            "reverse-near, reverse, reverse-corridor, lots (reverse gear; static joins them with "
-                            "--env-config '{\"reverse\": true}')")
+                            "reverse-near, reverse, reverse-corridor, lots, lot-arcs (reverse gear; static joins them "
+                            "with --env-config '{\"reverse\": true}')")
     train.add_argument("--envs", type=int, default=128)
     train.add_argument("--batch-size", type=int, default=256, help="PPO minibatch")
     train.add_argument("--epochs", type=int, default=5, help="PPO epochs per rollout")
