@@ -183,12 +183,12 @@ def lot_arc_scenes(name: str, n_lots: int, seed: int, per_lot: int | None = None
     """The lots of ``lot_scenes(name, n_lots, seed)`` with the arcs' tasks instead of theirs
     (``scenarios.generators.arc_tasks``; ``per_lot`` of them drawn, seeded, where given)."""
     from scenarios.generators import arc_tasks, free_arcs
-    from scenarios.kinematics import CarShape, VehicleLimits, arc_ends
+    from scenarios.kinematics import CarShape, VehicleLimits, arc_controls, arc_ends
 
     rng = np.random.default_rng(seed)
     limits, wheelbase = VehicleLimits(), CarShape().wheelbase
     speeds, steering = (ARC_SPEED, -ARC_SPEED), np.linspace(-limits.gamma_max, limits.gamma_max, ARC_STEERING)
-    arc_speed, arc_gamma = np.repeat(speeds, ARC_STEERING), np.tile(steering, len(speeds))  # arc_ends' order
+    arc_speed, arc_gamma = arc_controls(speeds, steering)
     scenes = []
     for lot in lot_scenes(name, n_lots, seed):
         poses = np.array([p for t in lot.tasks for p in (t.start, t.goal)])

@@ -24,6 +24,7 @@ from scenarios.kinematics import (
     CarShape,
     VehicleLimits,
     arc,
+    arc_controls,
     arc_ends,
     footprint,
     rear_axle_pose,
@@ -62,8 +63,7 @@ def free_arcs(poses, speeds: Sequence[float], steering: Sequence[float], duratio
     poses = np.asarray(poses, dtype=np.float64)
     one = poses.ndim == 1
     poses = np.atleast_2d(poses)[:, None, None, :]                     # (n, 1, 1, >=3)
-    speeds, steering = np.asarray(speeds, dtype=np.float64), np.asarray(steering, dtype=np.float64)
-    v, g = np.repeat(speeds, len(steering))[:, None], np.tile(steering, len(speeds))[:, None]
+    v, g = (c[:, None] for c in arc_controls(speeds, steering))
     t = np.linspace(0.0, duration, ARC_CHECKS)[None, :]
     x, y, theta = arc(poses[..., 0], poses[..., 1], poses[..., 2], v, g, t, shape.wheelbase)
     states = np.stack(np.broadcast_arrays(x, y, theta), axis=-1)     # (n, arcs, checks, 3)
@@ -88,6 +88,7 @@ def arc_tasks(scene: Scene, poses: Sequence, speeds: Sequence[float], steering: 
         ends = arc_ends(start, speeds, steering, duration, shape.wheelbase)
         tasks.extend(Task(start, end) for end in ends[free_here])
     return tasks
+
 
 def sample_empty_task(
     rng: np.random.Generator, size: tuple[float, float] = (40.0, 40.0), min_distance: float = 15.0,

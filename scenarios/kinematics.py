@@ -110,14 +110,21 @@ def arc(x, y, theta, v, gamma, duration, wheelbase: float):
     return x + chord * np.cos(mid), y + chord * np.sin(mid), wrap_angle(theta + dtheta)
 
 
+def arc_controls(speeds, steering) -> tuple[np.ndarray, np.ndarray]:
+    """Speed and steering angle (k,) of each arc of ``arc_ends``, speed-major: every angle of
+    ``steering`` at the first speed of ``speeds``, then at the next."""
+    speeds, steering = np.asarray(speeds, dtype=np.float64), np.asarray(steering, dtype=np.float64)
+    return np.repeat(speeds, len(steering)), np.tile(steering, len(speeds))
+
+
 def arc_ends(pose, speeds, steering, duration: float, wheelbase: float) -> np.ndarray:
     """States (k, 5), at rest, where the arcs from ``pose`` (x, y, theta) end: ``duration``
     seconds at each speed of ``speeds`` (negative: backwards) with each angle of ``steering``,
-    speed-major (all angles of the first speed, then the next). POLAMP-A*'s motion primitives."""
-    speeds, steering = np.asarray(speeds, dtype=np.float64), np.asarray(steering, dtype=np.float64)
-    k = len(speeds) * len(steering)
+    in ``arc_controls``' order. POLAMP-A*'s motion primitives."""
+    v, gamma = arc_controls(speeds, steering)
+    k = len(v)
     x, y, theta = arc(np.full(k, float(pose[0])), np.full(k, float(pose[1])), np.full(k, float(pose[2])),
-                      np.repeat(speeds, len(steering)), np.tile(steering, len(speeds)), duration, wheelbase)
+                      v, gamma, duration, wheelbase)
     return np.column_stack([x, y, theta, np.zeros(k), np.zeros(k)])
 
 
