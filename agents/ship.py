@@ -40,7 +40,7 @@ def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED
     config = {"max_steps": state["settings"]["max_steps"], **current.env, **extra}
     if state["settings"].get("orientation") is False:  # a "w/o theta" run: validated on position only
         distance, heading = state["tolerances"][-1]
-        config["goal_tolerance"] = {"distance": distance, "heading": heading}
+        config["goal_tolerance"] = {**config.get("goal_tolerance", {}), "distance": distance, "heading": heading}
     result = evaluate(sb3_policy(model), current.validation, config, name=f"{stage_name}-val")
     record = {
         "file": out.name,

@@ -176,12 +176,21 @@ def lot_scenes(name: str, n_lots: int, seed: int) -> tuple[Scene, ...]:
 # tests/test_lot_arcs.py keeps them equal)
 ARC_SPEED, ARC_DURATION, ARC_STEERING = 2.0, 3.0, 7
 ARC_VALIDATION_PER_LOT = 20
+# the lot-stops stage: the same arcs from rest to rest, as POLAMP-A* and POLAMP-RRT ask for them with the
+# setting node_speed (every node reached at most this fast, m/s), so that each node is a place to change
+# gear; its goal tolerance has this speed too, and its tasks include each arc driven into a pose (the last
+# primitive of a plan, into a stall) besides out of it
+STOP_SPEED = 0.5
+STOP_ENV = {**LOT_ENV, "goal_tolerance": {"speed": STOP_SPEED}}
 
 
-@functools.lru_cache(maxsize=4)
-def lot_arc_scenes(name: str, n_lots: int, seed: int, per_lot: int | None = None) -> tuple[Scene, ...]:
+@functools.lru_cache(maxsize=8)
+def lot_arc_scenes(name: str, n_lots: int, seed: int, per_lot: int | None = None,
+                   stop_speed: float | None = None) -> tuple[Scene, ...]:
     """The lots of ``lot_scenes(name, n_lots, seed)`` with the arcs' tasks instead of theirs
-    (``scenarios.generators.arc_tasks``; ``per_lot`` of them drawn, seeded, where given)."""
+    (``scenarios.generators.arc_tasks``; ``per_lot`` of them drawn, seeded, where given). With
+    ``stop_speed`` the further starts move at most that fast, and every arc out of a task pose is
+    also a task driven the other way, into that pose."""
     from scenarios.generators import arc_tasks, free_arcs
     from scenarios.kinematics import CarShape, VehicleLimits, arc_controls, arc_ends
 
@@ -199,10 +208,13 @@ def lot_arc_scenes(name: str, n_lots: int, seed: int, per_lot: int | None = None
                 i = int(rng.choice(np.flatnonzero(free_here)))
                 state = arc_ends(pose, speeds, steering, ARC_DURATION, wheelbase)[i]
                 top = limits.v_max if arc_speed[i] > 0 else ARC_SPEED
+                top = top if stop_speed is None else min(top, stop_speed)
                 state[3], state[4] = np.sign(arc_speed[i]) * rng.uniform(0.0, top), arc_gamma[i]
                 further.append(state)
-        tasks = arc_tasks(lot, poses, speeds, steering, ARC_DURATION) + arc_tasks(lot, further, speeds, steering,
-                                                                                 ARC_DURATION)
+        out = arc_tasks(lot, poses, speeds, steering, ARC_DURATION)
+        # an arc's end driven back along it (the other gear, the same steering angle) ends at the arc's start
+        into = [] if stop_speed is None else [dataclasses.replace(t, start=t.goal, goal=t.start) for t in out]
+        tasks = out + into + arc_tasks(lot, further, speeds, steering, ARC_DURATION)
         if per_lot is not None:
             tasks = [tasks[i] for i in sorted(rng.choice(len(tasks), min(per_lot, len(tasks)), replace=False))]
         scenes.append(dataclasses.replace(lot, name=lot.name.replace(name, f"{name}-arcs"), tasks=tuple(tasks)))
@@ -239,8 +251,9 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
     sets and also report the traffic, planner-query and static validation sets. "reverse-near" and
     "reverse" drive with reverse gear on empty maps (``reverse_stage``), goals all around: near
     ones, then near and far ones; "reverse-corridor" backs up in corridors too narrow to turn in
-    (``corridor_tasks``); "lots" parks with reverse gear in small stall lots (``lot_scenes``), and
-    "lot-arcs" drives POLAMP-A*'s primitives there, forward and backward (``lot_arc_scenes``)."""
+    (``corridor_tasks``); "lots" parks with reverse gear in small stall lots (``lot_scenes``),
+    "lot-arcs" drives POLAMP-A*'s primitives there, forward and backward (``lot_arc_scenes``), and
+    "lot-stops" drives them from rest to rest, out of and into the lots' poses (``STOP_SPEED``)."""
     if name == "lots":
         return Stage("lots", list(lot_scenes("lots-train", 300, 5)), list(lot_scenes("lots-val", 30, 2029)), 0.90,
                      dict(LOT_ENV))
@@ -249,6 +262,11 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
         behind = [by_bearing(v, f"{v.name}-behind", math.pi / 2, math.pi) for v in validation]
         return Stage("lot-arcs", list(lot_arc_scenes("lots-train", 300, 5)), list(validation), 0.90, dict(LOT_ENV),
                      report={"behind": behind})
+    if name == "lot-stops":
+        validation = lot_arc_scenes("lots-val", 30, 2029, ARC_VALIDATION_PER_LOT, STOP_SPEED)
+        behind = [by_bearing(v, f"{v.name}-behind", math.pi / 2, math.pi) for v in validation]
+        return Stage("lot-stops", list(lot_arc_scenes("lots-train", 300, 5, None, STOP_SPEED)), list(validation),
+                     0.90, dict(STOP_ENV), report={"behind": behind})
     if name == "reverse-corridor":
         validation = corridor_tasks("reverse-corridor-val", 500, 2027)
         behind = by_bearing(validation, "reverse-corridor-val-behind", 3 * math.pi / 4, math.pi)
@@ -526,8 +544,10 @@ def stage_env(current: Stage, settings: TrainSettings, tolerance: tuple[float, f
 
 def validate(model: BaseAlgorithm, current: Stage, settings: TrainSettings, tolerance) -> Evaluation:
     """Success of ``model`` on the stage's validation sets at ``tolerance`` (m, rad)."""
-    tol = {"distance": tolerance[0], "heading": tolerance[1]}
-    config = {"max_steps": settings.max_steps, **current.env, **settings.extra, "goal_tolerance": tol}
+    config = {"max_steps": settings.max_steps, **current.env, **settings.extra}
+    # the stage's own speed tolerance (lot-stops) stays
+    tol = {**config.get("goal_tolerance", {}), "distance": tolerance[0], "heading": tolerance[1]}
+    config["goal_tolerance"] = tol
     return evaluate(sb3_policy(model), current.validation, config, name=f"{current.name}-val")
 
 

@@ -53,6 +53,9 @@ DEFAULT_TIME_LIMIT = 60.0
 QUERY_KEYS = ("planner", "scene", "task", "seed")
 # a planner's settings that are the query's or the sweep's, not the planner's (in the key already)
 RUN_FIELDS = ("seed", "time_limit", "progress")
+# settings added after rows were made, with the value that does what the code did before them:
+# while a sweep leaves one so, it is left out of planner_sha and the older rows stay valid
+LATER_SETTINGS = {"node_speed": None}
 # the scene files rows were made on before rows recorded theirs: the dynamic maps' NPC scripts
 # then ended at 60 s (they drive to 150 s since); every other shipped scene file is unchanged
 LEGACY_SCENE_SHA = {"map2-dyn": "2ee4290aecf11927", "map3-dyn": "85ca272e0e52b61d"}
@@ -127,7 +130,8 @@ def planner_sha(planner: str, settings: dict) -> str:
     """The first 16 hex digits of the sha256 of ``planner``'s settings in full as a sweep makes
     them (its defaults in the code, ``settings`` over them), less the query's seed and the
     sweep's time limit: a row made before a default changed is another setting's row."""
-    full = {k: v for k, v in asdict(settings_for(planner, **settings)).items() if k not in RUN_FIELDS}
+    full = {k: v for k, v in asdict(settings_for(planner, **settings)).items()
+            if k not in RUN_FIELDS and not (k in LATER_SETTINGS and v == LATER_SETTINGS[k])}
     return hashlib.sha256(json.dumps(full, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 

@@ -78,12 +78,16 @@ def car_config(config: dict) -> dict:
 
 
 def expert_demos(task_sets: list[str | Scene], config: dict | None = None, tasks_per_set: int | None = None,
-                 tolerance: tuple[float, float] = (0.3, math.pi / 18), time_limit: float = 5.0,
+                 tolerance: tuple[float, ...] = (0.3, math.pi / 18), time_limit: float = 5.0,
                  progress: bool = True, max_tasks: int | None = None) -> Demos:
     """Solve the first ``tasks_per_set`` tasks of each set (the first ``max_tasks`` of those in
     all) with the expert and replay them in the env of ``config`` (the training env's options:
-    observation channels, max_steps)."""
+    observation channels, max_steps). Where that env's goal tolerance checks the speed, the
+    expert's ``tolerance`` does too."""
     config = dict(config or {})
+    speed = (config.get("goal_tolerance") or {}).get("speed")
+    if speed is not None and len(tolerance) == 2:
+        tolerance = (*tolerance, speed)
     obs, actions, record = [], [], []
     scenes = [scenarios.load(s) if isinstance(s, str) else s for s in task_sets]
     jobs = [(scene, j) for scene in scenes for j in range(min(len(scene.tasks), tasks_per_set or len(scene.tasks)))]

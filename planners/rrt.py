@@ -159,7 +159,7 @@ class POLAMPRRT(Search):
             added = []
             if nodes:
                 for node, (hold, segment) in zip(nodes, self.steer_or_wait(
-                        nodes, np.array(goals), self.settings.node_tolerance, self.settings.node_steps)):
+                        nodes, np.array(goals), self.settings.extension_tolerance, self.settings.node_steps)):
                     if segment.reached:
                         added.append(self.add_edge(node, hold, segment))
                         if not self.settings.keep_all:

@@ -252,6 +252,11 @@ class SearchSettings(PlannerSettings):
     goal_distance: float = 30.0             # D: attempt the goal from states this close
     # an intermediate state is wherever the steer arrives, so it only has to get near its target
     node_tolerance: tuple[float, float] = (1.0, math.radians(20))
+    # None: an intermediate state may be reached at any speed (the paper). A speed in m/s: it must be
+    # reached at most this fast, so every node is nearly at rest and a place to change gear (with
+    # reverse in stall lots, where the moving nodes of lot-stalls, median 3.8 m/s, left the steer
+    # no room to back up); pair it with a policy trained to stop at its targets (stage lot-stops)
+    node_speed: float | None = None
     steer_steps: int | None = None           # RL-Steer step limit towards the goal (default: the env's max_steps)
     node_steps: int = 80                     # ... and towards an intermediate state
     # None (the paper's Algs. 1 and 2): the goal is attempted from every state within D. A pair
@@ -269,6 +274,12 @@ class SearchSettings(PlannerSettings):
     # (benchmarks/dynamic_stage_oracle.py)
     wait: float = 0.0
 
+    @property
+    def extension_tolerance(self) -> tuple[float, ...]:
+        """The steer's tolerance towards an intermediate state: ``node_tolerance``, and
+        ``node_speed`` when set."""
+        return tuple(self.node_tolerance) + (() if self.node_speed is None else (self.node_speed,))
+
     def check(self) -> None:
         """Raise a PlanningError naming the first setting out of its range."""
         super().check()
@@ -278,6 +289,8 @@ class SearchSettings(PlannerSettings):
         require(self.steer_steps is None or is_whole(self.steer_steps, 1), "steer_steps",
                 "a whole number >= 1 or None (the env's max_steps)", self.steer_steps)
         require(is_whole(self.node_steps, 1), "node_steps", "a whole number >= 1", self.node_steps)
+        require(self.node_speed is None or is_non_negative(self.node_speed), "node_speed",
+                "a speed in m/s >= 0, or None (any speed)", self.node_speed)
         require(self.goal_cone is None or is_positive_pair(self.goal_cone), "goal_cone",
                 "(bearing, heading difference) in radians, both positive, or None (no cone)", self.goal_cone)
         require(is_non_negative(self.wait), "wait", "a number of seconds >= 0 (0: never stand still)", self.wait)
@@ -355,7 +368,7 @@ class Search(ABC):
     def steer_to_states(self, nodes: list[int], targets: np.ndarray) -> list[Segment]:
         """RL-Steer from tree ``nodes`` to intermediate ``targets``, as one batch."""
         s, tree = self.settings, self.tree
-        return self.steer.steer(tree.states[nodes], tree.steps[nodes], targets, s.node_tolerance, s.node_steps)
+        return self.steer.steer(tree.states[nodes], tree.steps[nodes], targets, s.extension_tolerance, s.node_steps)
 
     def steer_or_wait(self, nodes: list[int], targets: np.ndarray, tolerance=None,
                       max_steps: int | None = None) -> list[tuple[Segment | None, Segment]]:

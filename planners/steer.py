@@ -215,11 +215,13 @@ class ControllerSteer:
         return _no_net()
 
     def steer(self, starts: np.ndarray, first_steps: np.ndarray, targets: np.ndarray,
-              tolerance: tuple[float, float] | None = None, max_steps: int | None = None) -> list[Segment]:
+              tolerance: tuple[float, ...] | None = None, max_steps: int | None = None) -> list[Segment]:
         """One batch: ``starts`` and ``targets`` (n, 5), ``first_steps`` (n,) ints; ``tolerance``
-        and ``max_steps`` override the steer's own for this batch."""
+        and ``max_steps`` override the steer's own for this batch. A tolerance is (m, rad): any
+        speed, or (m, rad, m/s): the car must also be within that of the target's speed."""
         tol = self.tolerance if tolerance is None else np.array(tolerance, dtype=np.float64)
-        tol = np.array([tol[0], tol[1], -1.0])  # position and heading; any speed
+        speed = tol[2] if len(tol) > 2 and tol[2] is not None and tol[2] >= 0 else -1.0
+        tol = np.array([tol[0], tol[1], speed])
         limit = self.max_steps if max_steps is None else int(max_steps)
         segments = self._roll(self.kind, self._net(), starts, first_steps, targets, limit, tol)
         self.rollouts += len(segments)

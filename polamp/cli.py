@@ -154,6 +154,8 @@ def _plan(args: argparse.Namespace) -> int:
         settings["max_samples"] = args.max_samples
     if args.wait is not None:
         settings["wait"] = args.wait
+    if args.node_speed is not None:
+        settings["node_speed"] = args.node_speed
     try:  # everything that can be refused is, before the (long) search
         tolerance = getattr(settings_for(args.planner, **settings), "tolerance", (0.5, math.pi / 18))
         if args.reverse:
@@ -238,8 +240,8 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--run", type=Path, default=Path("runs/polamp"), help="run folder (checkpoints, logs)")
     train.add_argument("--stages", default="empty,static,dynamic",
                        help="comma-separated, in order, of empty, static, dynamic, traffic, queries (forward) or "
-                            "reverse-near, reverse, reverse-corridor, lots, lot-arcs (reverse gear; static joins them "
-                            "with --env-config '{\"reverse\": true}')")
+                            "reverse-near, reverse, reverse-corridor, lots, lot-arcs, lot-stops (reverse gear; static "
+                            "joins them with --env-config '{\"reverse\": true}')")
     train.add_argument("--envs", type=int, default=128)
     train.add_argument("--batch-size", type=int, default=256, help="PPO minibatch")
     train.add_argument("--epochs", type=int, default=5, help="PPO epochs per rollout")
@@ -350,6 +352,10 @@ def main(argv: list[str] | None = None) -> int:
     plan.add_argument("--wait", type=float, default=None,
                       help="among moving cars, let the planner stop and stand this many seconds before a steer "
                            "(default: 0 for rrt and astar, the paper's planners; 2 for the +wait forms)")
+    plan.add_argument("--node-speed", type=float, default=None,
+                      help="rrt and astar: reach every intermediate state at most this fast (m/s), so that each is a "
+                           "place to change gear (with --reverse and a policy trained to stop, stage lot-stops; "
+                           "default: any speed, the paper's)")
     plan.add_argument("--seed", type=int, default=0)
     plan.add_argument("--checkpoint", type=Path, default=None,
                       help="SB3 .zip (default: the shipped moving-car policy, polamp_ppo_dynamic.zip; rl-rrt "

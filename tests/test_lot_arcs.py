@@ -88,3 +88,27 @@ def test_the_lot_arcs_stage_asks_what_polamp_astar_asks_in_a_lot():
     for j, (i, t) in enumerate(pairs):  # the env takes every start, moving ones too
         env.reset_one(j, t, i)
     np.testing.assert_allclose(env.state[:, 3], starts[:, 3])
+
+
+def test_the_lot_stops_stage_drives_the_arcs_from_rest_to_rest_out_of_and_into_the_poses():
+    from agents.train import ARC_DURATION, ARC_SPEED, ARC_STEERING, STOP_SPEED, lot_arc_scenes, stage
+    from scenarios.kinematics import VehicleLimits
+
+    plain = lot_arc_scenes("lots-val", 2, 2029)[0]
+    stops = lot_arc_scenes("lots-val", 2, 2029, None, STOP_SPEED)[0]
+    out = [t for t in plain.tasks if t.start[3] == 0.0]  # from the lot's own poses, at rest
+    at_rest = [t for t in stops.tasks if t.start[3] == 0.0]
+    assert len(out) > 10 and len(at_rest) == 2 * len(out)
+    for t, same, into in zip(out, at_rest[:len(out)], at_rest[len(out):]):
+        assert np.array_equal(t.start, same.start) and np.array_equal(t.goal, same.goal)
+        assert np.array_equal(into.start, t.goal) and np.array_equal(into.goal, t.start)
+    gamma_max = VehicleLimits().gamma_max
+    steering = np.linspace(-gamma_max, gamma_max, ARC_STEERING)
+    for into in at_rest[len(out):][:20]:  # each is one primitive: some arc from its start ends at its goal
+        ends = arc_ends(into.start, [ARC_SPEED, -ARC_SPEED], steering, ARC_DURATION, L)
+        assert np.abs(ends[:, :2] - into.goal[:2]).max(axis=1).min() < 1e-9
+    assert max(abs(t.start[3]) for t in stops.tasks) <= STOP_SPEED  # the moving starts, too, nearly stopped
+    assert all(t.goal[3] == 0.0 for t in stops.tasks)
+    current = stage("lot-stops", 1)
+    assert current.env["goal_tolerance"] == {"speed": STOP_SPEED} and current.target == 0.90
+    assert sum(len(s.tasks) for s in current.validation) == 600 and len(current.train) == 300

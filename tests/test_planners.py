@@ -192,6 +192,22 @@ def test_a_problem_is_observed_as_the_policy_was_trained():
         Problem(OPEN, START, GOAL, config={"lidar": {"predict": [1.0]}}).for_policy(env_config_for(moving))
 
 
+def test_a_speed_in_the_tolerance_refuses_a_fast_arrival(net):
+    """(m, rad) takes the car wherever it comes within reach; (m, rad, m/s) only where it is also
+    that slow (node_speed: nodes at rest), checked here against the states by hand."""
+    steer = RLSteer(net, Problem(OPEN, START, GOAL))
+    start, target = np.array([START + [0, 0]]), np.array([[28.0, 20.0, 0.0, 0.0, 0.0]])
+    fast = steer.steer(start, [0], target, (2.0, math.pi / 6), 200)[0]
+    assert fast.reached and abs(fast.states[-1, 3]) > 1.0  # the static policy drives through at speed
+    slow = steer.steer(start, [0], target, (2.0, math.pi / 6, 0.5), 200)[0]
+    within = [math.dist(s[:2], target[0, :2]) <= 2.0 and abs(s[2]) <= math.pi / 6 and abs(s[3]) <= 0.5
+              for s in slow.states]
+    assert len(slow.controls) > len(fast.controls)
+    assert not any(within[:-1]) and within[-1] == slow.reached
+    with pytest.raises(PlanningError, match="node_speed"):
+        plan_rrt(Problem(OPEN, START, GOAL), net, node_speed=-1.0)
+
+
 def test_zero_time_budget_is_a_clean_no_plan(net):
     result = plan_rrt(Problem(OPEN, START, GOAL), net, time_limit=0)
     assert not result.success and "time budget" in result.message and len(result.trajectory) == 0

@@ -205,6 +205,10 @@ def test_plan_refuses_a_bad_setting_before_loading_anything(tmp_path, capsys):
     assert "max_samples must be a whole number >= 0, got -5" in capsys.readouterr().err
     assert main(["plan", "--planner", "dijkstra", "--out", str(tmp_path / "p")]) == 2
     assert "unknown planner 'dijkstra'" in capsys.readouterr().err
+    assert main(["plan", "--node-speed", "-0.5", "--out", str(tmp_path / "p")]) == 2
+    assert "node_speed must be a speed in m/s >= 0, or None (any speed), got -0.5" in capsys.readouterr().err
+    assert main(["plan", "--planner", "astar-cmp", "--node-speed", "0.5", "--out", str(tmp_path / "p")]) == 2
+    assert "node_speed" in capsys.readouterr().err
 
 
 def test_a_start_beyond_the_car_limits_is_refused_not_clipped():

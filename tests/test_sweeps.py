@@ -151,6 +151,22 @@ def test_rows_made_before_a_default_changed_are_refused(planning, tmp_path, monk
     assert planning.run_sweep([QUERY], results, None, 60.0)[0]["runtime_s"] == row["runtime_s"]
 
 
+def test_a_setting_added_later_and_left_off_keeps_the_shipped_rows_valid(planning):
+    """The shipped results were made before ``node_speed`` existed: left at its off value it is not
+    in planner_sha, so every shipped row that records a sha still matches the code's defaults
+    (reproduce.py would otherwise call them all stale); set, it is another setting."""
+    assert planning.planner_sha("rrt", {"node_speed": None}) == planning.planner_sha("rrt", {})
+    assert planning.planner_sha("rrt", {"node_speed": 0.5}) != planning.planner_sha("rrt", {})
+    checked = 0
+    for path in sorted((BENCHMARKS / "results").glob("*.jsonl")):
+        for line in path.read_text().splitlines():
+            row = json.loads(line)
+            if row.get("planner_sha") is not None:
+                assert row["planner_sha"] == planning.planner_sha(row["planner"], row["settings"]), path.name
+                checked += 1
+    assert checked > 1000
+
+
 def _with_default(init, **defaults):
     """``init`` with other defaults for the fields named (as a changed default in the code)."""
     def changed(self, *args, **kwargs):
