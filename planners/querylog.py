@@ -77,7 +77,9 @@ class QueryLog:
     def _record(self, starts, first_steps, targets, tolerance, max_steps, segments: list[Segment]) -> None:
         n = len(segments)
         targets = np.asarray(targets, dtype=np.float64).reshape(n, 5).copy()
-        tol = (np.nan, np.nan) if tolerance is None else (float(tolerance[0]), float(tolerance[1]))
+        tol = np.full(3, np.nan)  # distance, heading and speed; nan: the steer's own, or speed not checked
+        if tolerance is not None:
+            tol[:len(tolerance)] = [np.nan if t is None else float(t) for t in tolerance]
         self._parts.append({
             "start": np.asarray(starts, dtype=np.float64).reshape(n, 5).copy(),
             "first_step": np.asarray(first_steps, dtype=np.int64).reshape(n).copy(),
@@ -86,7 +88,7 @@ class QueryLog:
             "outcome": np.array([OUTCOMES.index(s.outcome) for s in segments], dtype=np.int64),
             "steps": np.array([len(s.controls) for s in segments], dtype=np.int64),
             "end": np.array([s.end for s in segments], dtype=np.float64).reshape(n, 5),
-            "tolerance": np.tile(np.array(tol), (n, 1)),
+            "tolerance": np.tile(tol, (n, 1)),
             "max_steps": np.full(n, -1 if max_steps is None else int(max_steps), dtype=np.int64),
             "batch": np.full(n, self.batches, dtype=np.int64),
         })
@@ -97,10 +99,11 @@ class QueryLog:
 
     def table(self) -> dict[str, np.ndarray]:
         """Every logged candidate, in call order, as columns (``COLUMNS``): ``kind`` and
-        ``outcome`` are indices into ``KINDS`` and ``planners.steer.OUTCOMES``; ``tolerance`` is
-        nan and ``max_steps`` -1 where the call left them to the steer's own."""
+        ``outcome`` are indices into ``KINDS`` and ``planners.steer.OUTCOMES``; ``tolerance`` (distance,
+        heading, speed) is nan and ``max_steps`` -1 where the call left them to the steer's own, and
+        its speed nan where the call checked none."""
         if not self._parts:
-            empty = {"start": (0, 5), "target": (0, 5), "end": (0, 5), "tolerance": (0, 2)}
+            empty = {"start": (0, 5), "target": (0, 5), "end": (0, 5), "tolerance": (0, 3)}
             return {c: np.zeros(empty.get(c, (0,)), dtype=np.float64 if c in empty else np.int64) for c in COLUMNS}
         return {c: np.concatenate([p[c] for p in self._parts]) for c in COLUMNS}
 

@@ -56,6 +56,17 @@ def logged(problem: Problem, net, planner: str, **settings):
 
 
 @pytest.mark.parametrize("planner, samples", [("rrt", 40), ("astar", 15)])
+def test_node_speed_makes_every_reached_node_a_stop(net, planner, samples):
+    """With node_speed the extensions ask for it (the log's speed column) and every one that
+    arrives ends that slow; the goal attempts keep the goal tolerance, any speed."""
+    _, log, _ = logged(Problem(WALLED, START, GOAL), net, planner, seed=0, max_samples=samples, node_speed=0.5)
+    t = log.table()
+    goal, reached = t["kind"] == KINDS.index("goal"), t["outcome"] == OUTCOMES.index("reached")
+    assert (t["tolerance"][~goal, 2] == 0.5).all() and np.isnan(t["tolerance"][goal, 2]).all()
+    assert (reached & ~goal).sum() > 0 and (np.abs(t["end"][reached & ~goal, 3]) <= 0.5).all()
+
+
+@pytest.mark.parametrize("planner, samples", [("rrt", 40), ("astar", 15)])
 def test_log_records_exactly_the_calls_and_labels_kinds(net, planner, samples):
     problem = Problem(WALLED, START, GOAL)
     result, log, spy = logged(problem, net, planner, seed=0, max_samples=samples)
@@ -70,8 +81,9 @@ def test_log_records_exactly_the_calls_and_labels_kinds(net, planner, samples):
     # limit (the env's), extensions the node tolerance and node_steps
     goal = t["kind"] == KINDS.index("goal")
     assert goal.any() and (~goal).any()
-    np.testing.assert_allclose(t["tolerance"][goal], np.tile(SETTINGS.tolerance, (goal.sum(), 1)))
-    np.testing.assert_allclose(t["tolerance"][~goal], np.tile(SETTINGS.node_tolerance, ((~goal).sum(), 1)))
+    np.testing.assert_allclose(t["tolerance"][goal], np.tile([*SETTINGS.tolerance, np.nan], (goal.sum(), 1)))
+    np.testing.assert_allclose(t["tolerance"][~goal],
+                               np.tile([*SETTINGS.node_tolerance, np.nan], ((~goal).sum(), 1)))
     assert (t["max_steps"][goal] == -1).all() and (t["max_steps"][~goal] == SETTINGS.node_steps).all()
     np.testing.assert_array_equal(t["target"][goal], np.tile(problem.goal, (goal.sum(), 1)))
     # the root is 52 m away: the first queries are extensions from it, at rest, at step 0
