@@ -158,8 +158,7 @@ class POLAMPRRT(Search):
                     goals.append(goal)
             added = []
             if nodes:
-                for node, (hold, segment) in zip(nodes, self.steer_or_wait(
-                        nodes, np.array(goals), self.settings.extension_tolerance, self.settings.node_steps)):
+                for node, (hold, segment) in zip(nodes, self.extend_or_wait(nodes, np.array(goals))):
                     if segment.reached:
                         added.append(self.add_edge(node, hold, segment))
                         if not self.settings.keep_all:

@@ -366,9 +366,37 @@ class Search(ABC):
         self._bar.update(n)
 
     def steer_to_states(self, nodes: list[int], targets: np.ndarray) -> list[Segment]:
-        """RL-Steer from tree ``nodes`` to intermediate ``targets``, as one batch."""
+        """RL-Steer from tree ``nodes`` to intermediate ``targets``, as one batch (A*'s primitives)."""
         s, tree = self.settings, self.tree
-        return self.steer.steer(tree.states[nodes], tree.steps[nodes], targets, s.extension_tolerance, s.node_steps)
+        return self.stopped(self.steer.steer(tree.states[nodes], tree.steps[nodes], targets, s.extension_tolerance,
+                                             s.node_steps))
+
+    def extend_or_wait(self, nodes: list[int], targets: np.ndarray) -> list[tuple[Segment | None, Segment]]:
+        """``steer_or_wait`` towards intermediate ``targets`` (RRT's extensions), each arrival
+        brought to rest where node_speed asks for stops."""
+        s = self.settings
+        pairs = self.steer_or_wait(nodes, targets, s.extension_tolerance, s.node_steps)
+        return list(zip([hold for hold, _ in pairs], self.stopped([segment for _, segment in pairs])))
+
+    def stopped(self, segments: list[Segment]) -> list[Segment]:
+        """With node_speed, each segment that arrives (at most that fast) brakes on to v = 0 (the
+        steer's hold, checked against the moving cars like a steer): every node is then a stop,
+        where the gear may change, as the verifier asks. Without it, ``segments`` as they are."""
+        moving = [i for i, seg in enumerate(segments) if seg.reached and seg.end[3] != 0.0]
+        if self.settings.node_speed is None or not moving:
+            return segments
+        limits = self.problem.limits
+        fastest = max(abs(segments[i].end[3]) for i in moving)
+        steps = max(math.ceil(fastest / (limits.a_max * limits.dt) - 1e-9), 1)  # braking at a_max
+        holds = self.steer.hold(np.array([segments[i].end for i in moving]),
+                                np.array([segments[i].last_step for i in moving]), steps * limits.dt)
+        out = list(segments)
+        for i, hold in zip(moving, holds):
+            seg = segments[i]
+            out[i] = Segment(np.concatenate([seg.states, hold.states[1:]]),
+                             np.concatenate([seg.controls, hold.controls]), seg.first_step,
+                             seg.outcome if hold.reached else hold.outcome)
+        return out
 
     def steer_or_wait(self, nodes: list[int], targets: np.ndarray, tolerance=None,
                       max_steps: int | None = None) -> list[tuple[Segment | None, Segment]]:

@@ -208,6 +208,20 @@ def test_a_speed_in_the_tolerance_refuses_a_fast_arrival(net):
         plan_rrt(Problem(OPEN, START, GOAL), net, node_speed=-1.0)
 
 
+def test_with_node_speed_every_node_is_a_stop(net):
+    """node_speed: each extension that arrives brakes on to v = 0, so each node of the plan is a
+    row at rest reached by one braking row, a = -v / dt within a_max (a gear may change there)."""
+    problem = Problem(OPEN, START, GOAL)
+    result = plan_rrt(problem, net, node_speed=0.5, seed=0, time_limit=None, max_samples=300)
+    assert result.success, result.message
+    edges = int(result.message.split("(")[1].split()[0])  # "reached the goal (4 edges)"
+    _, v, a = result.trajectory[:, 0], result.trajectory[:, 4], result.trajectory[:, 6]
+    dt, a_max = problem.limits.dt, problem.limits.a_max
+    brakes = [k for k in range(1, len(v)) if v[k - 1] > 1e-9 and abs(v[k]) < 1e-9
+              and abs(a[k - 1] * dt + v[k - 1]) < 1e-9 and abs(a[k - 1]) <= a_max]
+    assert edges >= 2 and len(brakes) >= edges - 1  # every node but the goal, which the last edge reaches
+
+
 def test_zero_time_budget_is_a_clean_no_plan(net):
     result = plan_rrt(Problem(OPEN, START, GOAL), net, time_limit=0)
     assert not result.success and "time budget" in result.message and len(result.trajectory) == 0
