@@ -125,6 +125,7 @@ def verify(trajectory: np.ndarray, size: tuple[float, float], boxes: np.ndarray,
     # the controls reproduce the states
     for k in range(len(traj) - 1):
         v1 = min(max(v[k] + a[k] * dt, limits.v_min), limits.v_max)
+        v1 = 0.0 if v1 * v[k] < 0.0 else v1  # the car model stops before it changes gear
         g1 = min(max(g[k] + w[k] * dt, -limits.gamma_max), limits.gamma_max)
         x1, y1, th1 = _advance(x[k], y[k], th[k], v1, g1, dt, car.wheelbase)
         err = max(abs(v1 - v[k + 1]), abs(g1 - g[k + 1]), math.hypot(x1 - x[k + 1], y1 - y[k + 1]),

@@ -53,13 +53,17 @@ def wrap(angle: float) -> float:
 @numba.njit(cache=True)
 def step_into(state, a, omega, p, out, wanted):
     """One step of states ``(n, 5)`` under controls ``a``, ``omega`` ``(n,)`` (paper eq. 1 on an
-    exact arc), into ``out``; ``wanted`` ``(n, 2)`` receives the requested, unclipped (v, gamma)."""
+    exact arc; with reverse gear, a step from one direction of travel into the other stops at
+    v = 0 instead, so every gear change passes a row at rest), into ``out``; ``wanted`` ``(n, 2)``
+    receives the requested, unclipped (v, gamma)."""
     for i in range(state.shape[0]):
         ai = min(max(a[i], -p[A_MAX]), p[A_MAX])
         wi = min(max(omega[i], -p[OMEGA_MAX]), p[OMEGA_MAX])
         v_w = state[i, 3] + ai * p[DT]
         g_w = state[i, 4] + wi * p[DT]
         v = min(max(v_w, p[V_MIN]), p[V_MAX])
+        if v * state[i, 3] < 0.0:  # the gear changes at a stop: a step that would cross v = 0 ends at rest
+            v = 0.0
         g = min(max(g_w, -p[GAMMA_MAX]), p[GAMMA_MAX])
         theta = state[i, 2]
         dtheta = v * p[DT] * math.tan(g) / p[WHEELBASE]

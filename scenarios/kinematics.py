@@ -76,7 +76,8 @@ def step(
     """Advance states ``(..., 5)`` by one step of ``limits.dt``; broadcasts over leading axes.
 
     The controls are clipped to their bounds, then ``v`` and ``gamma`` are updated and
-    clipped, and the pose follows the exact arc of eq. 1 for the new, constant ``(v, gamma)``
+    clipped (a step that would take ``v`` across zero ends at rest instead: the gear changes
+    at a stop, in a row of its own), and the pose follows the exact arc of eq. 1 for the new, constant ``(v, gamma)``
     (a zero-order hold), so a constant-steering run lies exactly on the circle of radius
     ``L / tan(gamma)``. Returns the new states and the requested, unclipped ``v`` and
     ``gamma`` (the reward penalises requests beyond the limits: r_vmax, r_gammamax).
@@ -88,6 +89,7 @@ def step(
     v_wanted = state[..., V] + a * dt
     gamma_wanted = state[..., GAMMA] + omega * dt
     v = np.clip(v_wanted, limits.v_min, limits.v_max)
+    v = np.where(v * state[..., V] < 0.0, 0.0, v)  # from forward to reverse (or back) through a stop
     gamma = np.clip(gamma_wanted, -limits.gamma_max, limits.gamma_max)
     out = np.empty(np.broadcast(state[..., X], v).shape + (STATE_SIZE,))
     out[..., X], out[..., Y], out[..., THETA] = arc(state[..., X], state[..., Y], state[..., THETA],

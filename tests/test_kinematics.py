@@ -75,12 +75,23 @@ def test_reverse_is_a_config_option_and_is_penalised():
     assert info["r_backward"] == -1.0
 
 
+def test_the_gear_changes_at_a_stop():
+    """Backing at 0.2 m/s, full throttle forward: v would be +0.3 after 0.1 s, but the step ends at
+    rest where it was (the pose follows the new v = 0); the next one drives forward at 0.5 m/s."""
+    env = make_env(map_size=[100, 100], start=[50, 50, 0, -0.2, 0], goal=[80, 50, 0, 0, 0], reverse=True)
+    env.reset(seed=0)
+    states = drive(env, [np.array([1.0, 0.0])] * 2)
+    np.testing.assert_allclose(states[1], [50, 50, 0, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(states[2], [50.05, 50, 0, 0.5, 0], atol=1e-12)
+
+
 def test_compiled_kernel_equals_the_numpy_reference(rng):
     limits, shape = VehicleLimits(v_min=-2.0), CarShape()
     states = np.column_stack([rng.uniform(-50, 50, (500, 2)), rng.uniform(-4, 4, 500),
                               rng.uniform(-3, 5, 500), rng.uniform(-0.7, 0.7, 500)])
     states[:50, 4] = 0.0  # straight-line branch
     a, omega = rng.uniform(-8, 8, 500), rng.uniform(-0.5, 0.5, 500)
+    assert np.sum((states[:, 3] + np.clip(a, -5, 5) * 0.1) * states[:, 3] < 0) > 20  # steps across v = 0
     ref, v_w, g_w = kinematics.step(states, a, omega, limits, shape)
     out, wanted = np.empty_like(states), np.empty((500, 2))
     core.step_into(states, a, omega, core.car_params(limits, shape), out, wanted)
