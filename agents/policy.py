@@ -46,6 +46,10 @@ DYNAMIC = CHECKPOINTS / "polamp_ppo_dynamic.zip"
 # a car with reverse gear (the reverse stages, then the static one with reverse: 90 % at 0.3 m); plan with
 # it under reverse: True (polamp plan --reverse --checkpoint it)
 REVERSE = CHECKPOINTS / "polamp_ppo_reverse.zip"
+# the parking policy: reverse gear, trained to back up and to stop at its targets in small stall lots
+# (A*-CMP's demonstrations, then PPO, stage lot-stops); plan with it under reverse: True and node_speed 0.5
+# (polamp plan --reverse --node-speed 0.5 --checkpoint it): 98 % of lot-stalls with POLAMP-RRT
+LOTS = CHECKPOINTS / "polamp_ppo_lots.zip"
 # the policy the planners and the sweeps use when given none; it changes only with the committed
 # sweeps rerun for it (their rows record their checkpoint's sha256)
 PLANNERS_DEFAULT = DYNAMIC

@@ -23,7 +23,7 @@ import math
 from pathlib import Path
 
 from agents.evaluate import evaluate, sb3_policy
-from agents.policy import DYNAMIC, REVERSE, SHIPPED, STATIC, load_policy, trained_env_config
+from agents.policy import DYNAMIC, LOTS, REVERSE, SHIPPED, STATIC, load_policy, trained_env_config
 from agents.train import QUERY_VALIDATION, stage
 from planning import checkpoint_id
 from report import BENCHMARKS_MD, ROOT, machine_line, shown, write_section
@@ -31,7 +31,7 @@ from report import BENCHMARKS_MD, ROOT, machine_line, shown, write_section
 RESULTS = ROOT / "benchmarks" / "results" / "policy_sets.json"
 TOLERANCE = (0.3, math.radians(10.0))  # the paper's: 0.3 m, 10 degrees
 MAX_STEPS = 300  # the training's episode limit (TrainSettings.max_steps)
-POLICIES = (SHIPPED, STATIC, DYNAMIC, REVERSE)
+POLICIES = (SHIPPED, STATIC, DYNAMIC, REVERSE, LOTS)
 WINDOWS = [f"map{m}-window{k}" for m in (2, 3) for k in range(6)]
 
 

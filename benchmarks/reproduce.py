@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -61,6 +63,11 @@ class Sweep:
     maps: tuple[str, ...] | None = None  # other scenes than the script's maps (lot-stalls)
     reverse: bool = False
     checkpoint: str | None = None  # the policy, if not the planners' default
+    settings: str | None = None  # the planners' settings as JSON (--settings), if not their defaults
+
+    @property
+    def planner_settings(self) -> dict:
+        return json.loads(self.settings) if self.settings else {}
 
     @property
     def module(self):
@@ -82,10 +89,11 @@ class Sweep:
         out += [] if self.time_limit == DEFAULT_TIME_LIMIT else ["--time-limit", f"{self.time_limit:g}"]
         out += ["--maps", ",".join(self.maps)] if self.maps else []
         out += ["--checkpoint", self.checkpoint] if self.checkpoint else []
+        out += ["--settings", self.settings] if self.settings else []
         return out + (["--reverse"] if self.reverse else [])
 
     def command(self) -> str:
-        return " ".join([f"python benchmarks/{self.kind}.py", *self.flags()])
+        return " ".join([f"python benchmarks/{self.kind}.py", *map(shlex.quote, self.flags())])
 
     def seeds(self, planner: str) -> int | None:
         """Seeds per task the script gives ``planner`` (None: the script's default, not checked)."""
@@ -111,9 +119,13 @@ SWEEPS = (
     Sweep("dynamic_maps", ("astar-cmp",), counts=ALL_COUNTS, time_limit=20),
     Sweep("dynamic_maps", ("rrt-dwa",), repeats=10, counts=ALL_COUNTS),
     Sweep("dynamic_maps", ("rrtx-dubins",), repeats=10, counts=ALL_COUNTS),
-    # not the paper's: the parking lot with stalls, with reverse gear and the shipped reverse policy
+    # not the paper's: the parking lot with stalls and Map1-3, with reverse gear and the shipped parking
+    # policy, every node a stop (node_speed); the shipped reverse policy's lot-stalls rows, 20 %, are in
+    # results/archive/
     Sweep("static_maps", ("rrt", "astar"), repeats=5, maps=("lot-stalls",), reverse=True,
-          checkpoint="agents/checkpoints/polamp_ppo_reverse.zip"),
+          checkpoint="agents/checkpoints/polamp_ppo_lots.zip", settings='{"node_speed": 0.5}'),
+    Sweep("static_maps", ("rrt", "astar"), repeats=5, reverse=True,
+          checkpoint="agents/checkpoints/polamp_ppo_lots.zip", settings='{"node_speed": 0.5}'),
 )
 SMOKE = (
     Sweep("static_maps", ("rrt", "astar-cmp"), repeats=1, tasks=1, time_limit=5),
@@ -128,7 +140,8 @@ def check(sweep: Sweep, path: Path) -> list[str]:
     rows = read_rows(path)
     problems = []
     shipped = checkpoint_id(None if sweep.checkpoint is None else ROOT / sweep.checkpoint)
-    for key, want in (("checkpoint", shipped), ("time_limit", float(sweep.time_limit)), ("settings", {}),
+    for key, want in (("checkpoint", shipped), ("time_limit", float(sweep.time_limit)),
+                      ("settings", sweep.planner_settings),
                       ("reverse", sweep.reverse)):
         # a classical baseline's rows hold the checkpoint default of their day, which changes nothing
         other = sorted({str(r[key]) for r in rows
@@ -140,7 +153,7 @@ def check(sweep: Sweep, path: Path) -> list[str]:
         problems.append(f"rows made on another version of {', '.join(stale[:3])}{' ...' if len(stale) > 3 else ''} "
                         "than the shipped scene files (delete the file to redo it)")
     changed = sorted({r["planner"] for r in rows if r["planner"] in sweep.planners
-                      and r.get("planner_sha") not in (None, planner_sha(r["planner"], {}))})
+                      and r.get("planner_sha") not in (None, planner_sha(r["planner"], sweep.planner_settings))})
     if changed:
         problems.append(f"rows of {', '.join(changed)} made with other defaults of the planner than the code's now")
     strangers = sorted({r["planner"] for r in rows} - set(sweep.planners))

@@ -81,6 +81,25 @@ def test_a_results_file_made_otherwise_is_refused_before_planning(reproduce, tmp
     assert exc.value.code == 2 and "time_limit 60.0 (this sweep: 5.0)" in capsys.readouterr().err
 
 
+def test_a_sweep_with_planner_settings_passes_them_and_refuses_rows_without(reproduce, tmp_path):
+    import json
+
+    import planning
+
+    (lots,) = [s for s in reproduce.SWEEPS if s.settings and s.maps == ("lot-stalls",)]
+    assert lots.flags()[-3:] == ["--settings", '{"node_speed": 0.5}', "--reverse"]
+    assert "--settings '{\"node_speed\": 0.5}'" in lots.command()  # as a shell takes it
+    row = {"planner": "rrt", "scene": "lot-stalls", "task": 0, "seed": 0, "success": False, "time_to_reach_s": None,
+           "samples": 0, "rollouts": 0, "runtime_s": 1.0, "message": "", "time_limit": 60.0, "reverse": True,
+           "checkpoint": planning.checkpoint_id(reproduce.ROOT / lots.checkpoint), "settings": {},
+           "scene_sha": planning.scene_sha("lot-stalls")}
+    path = tmp_path / "rows.jsonl"
+    path.write_text(json.dumps(row) + "\n")
+    assert any("rows with settings {} (this sweep: {'node_speed': 0.5})" in p for p in reproduce.check(lots, path))
+    path.write_text(json.dumps({**row, "settings": {"node_speed": 0.5}}) + "\n")
+    assert not any("settings" in p for p in reproduce.check(lots, path))
+
+
 def test_the_sweeps_name_the_committed_results_files(reproduce):
     """Each committed results file is one of the sweeps', and those sweeps would resume it."""
     names = {s.name: s for s in reproduce.SWEEPS}
