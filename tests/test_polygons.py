@@ -390,23 +390,37 @@ def test_the_verifier_checks_the_outline_not_its_bounding_box():
     assert not bad.ok and "polygon 0" in bad.problems[0]
 
 
+def straight(x0: float, speeds: list[float], dt: float = 0.1) -> np.ndarray:
+    """A trajectory (n, 8) along y = 10, heading 0, with these speeds row by row, each row's a the
+    change to the next: made by hand, not by the car model (a foreign planner's, say)."""
+    x = x0 + dt * np.concatenate([[0.0], np.cumsum(speeds[1:])])
+    a = np.append(np.diff(speeds) / dt, 0.0)
+    n = len(speeds)
+    return np.column_stack([dt * np.arange(n), x, np.full(n, 10.0), np.zeros(n), speeds, np.zeros(n), a, np.zeros(n)])
+
+
 def test_a_gear_change_without_a_stop_is_refused():
     limits = VehicleLimits(v_min=-2.0)
-    # +0.3 m/s, then a = -5 for one step: -0.2 m/s, straight across zero
-    jump = drive([10.0, 10.0, 0.0, 0.3, 0.0], [(-5.0, 0.0)] * 1 + [(0.0, 0.0)] * 5, limits)
-    assert jump[0, 4] == pytest.approx(0.3) and jump[1, 4] == pytest.approx(-0.2)
+    # +0.3 m/s, then -0.2 m/s: straight across zero in one step, with no row at rest
+    jump = straight(10.0, [0.3, -0.2, -0.2, -0.2])
     result = verify(jump, (40.0, 40.0), np.zeros((0, 5)), np.zeros((0, len(jump), 3)), jump[-1, 1:4], limits=limits)
     assert not result.ok and result.first_bad_row == 1
     assert "changes sign" in result.problems[0] and "without a stop" in result.problems[0]
+    back = straight(10.0, [-0.2, 0.3, 0.3])  # and back to forward
+    result = verify(back, (40.0, 40.0), np.zeros((0, 5)), np.zeros((0, len(back), 3)), back[-1, 1:4], limits=limits)
+    assert not result.ok and "-0.2000 to +0.3000" in result.problems[0]
+    # the car model itself stops first: a = -5 from +0.3 m/s ends the step at rest, where it was
+    # (not at -0.2), and the next step backs at -0.5 m/s; the verifier passes it
+    model = drive([10.0, 10.0, 0.0, 0.3, 0.0], [(-5.0, 0.0), (-5.0, 0.0)] + [(0.0, 0.0)] * 4, limits)
+    np.testing.assert_allclose(model[1:3, [1, 4]], [[10.0, 0.0], [9.95, -0.5]], atol=1e-12)
+    result = verify(model, (40.0, 40.0), np.zeros((0, 5)), np.zeros((0, len(model), 3)), model[-1, 1:4],
+                    limits=limits)
+    assert result.ok, result.problems
     # through a stop: +0.5, 0 (a row at rest), -0.5
     stop = drive([10.0, 10.0, 0.0, 0.5, 0.0], [(-5.0, 0.0), (-5.0, 0.0)] + [(0.0, 0.0)] * 4, limits)
     assert abs(stop[1, 4]) <= STOP_SPEED and stop[2, 4] == pytest.approx(-0.5)
     result = verify(stop, (40.0, 40.0), np.zeros((0, 5)), np.zeros((0, len(stop), 3)), stop[-1, 1:4], limits=limits)
     assert result.ok, result.problems
-    # and back to forward without a stop
-    back = drive([10.0, 10.0, 0.0, -0.2, 0.0], [(5.0, 0.0)] + [(0.0, 0.0)] * 3, limits)
-    result = verify(back, (40.0, 40.0), np.zeros((0, 5)), np.zeros((0, len(back), 3)), back[-1, 1:4], limits=limits)
-    assert not result.ok and "-0.2000 to +0.3000" in result.problems[0]
 
 
 # ---------------------------------------------------------------------------- planning
