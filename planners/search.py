@@ -253,9 +253,10 @@ class SearchSettings(PlannerSettings):
     # an intermediate state is wherever the steer arrives, so it only has to get near its target
     node_tolerance: tuple[float, float] = (1.0, math.radians(20))
     # None: an intermediate state may be reached at any speed (the paper). A speed in m/s: it must be
-    # reached at most this fast, so every node is nearly at rest and a place to change gear (with
-    # reverse in stall lots, where the moving nodes of lot-stalls, median 3.8 m/s, left the steer
-    # no room to back up); pair it with a policy trained to stop at its targets (stage lot-stops)
+    # reached at most this fast and is then braked to rest (``stopped``), so every node is a place to
+    # change gear (with reverse in stall lots, where the moving nodes of lot-stalls, median 3.8 m/s,
+    # left the steer no room to back up); pair it with a policy trained to stop at its targets
+    # (stage lot-stops, agents/checkpoints/polamp_ppo_lots.zip)
     node_speed: float | None = None
     steer_steps: int | None = None           # RL-Steer step limit towards the goal (default: the env's max_steps)
     node_steps: int = 80                     # ... and towards an intermediate state
