@@ -14,7 +14,7 @@ from pathlib import Path
 import polamp_env.config as env_config
 from agents.evaluate import evaluate, sb3_policy
 from agents.policy import OPTIMIZER_ENTRY, SHIPPED, load_policy, write_weights_only
-from agents.train import TrainSettings, policy_env, run_init_steps, stage as make_stage
+from agents.train import TrainSettings, policy_env, run_init_steps, stage as make_stage, with_tolerance
 
 
 def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED, latest: bool = False) -> dict:
@@ -40,7 +40,7 @@ def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED
     config = {"max_steps": state["settings"]["max_steps"], **current.env, **extra}
     if state["settings"].get("orientation") is False:  # a "w/o theta" run: validated on position only
         distance, heading = state["tolerances"][-1]
-        config["goal_tolerance"] = {**config.get("goal_tolerance", {}), "distance": distance, "heading": heading}
+        config = with_tolerance(config, (distance, heading))
     result = evaluate(sb3_policy(model), current.validation, config, name=f"{stage_name}-val")
     record = {
         "file": out.name,

@@ -257,16 +257,12 @@ def stage(name: str, n_empty_tasks: int = 20_000, goal_bearing: float = math.pi 
     if name == "lots":
         return Stage("lots", list(lot_scenes("lots-train", 300, 5)), list(lot_scenes("lots-val", 30, 2029)), 0.90,
                      dict(LOT_ENV))
-    if name == "lot-arcs":
-        validation = lot_arc_scenes("lots-val", 30, 2029, ARC_VALIDATION_PER_LOT)
+    if name in ("lot-arcs", "lot-stops"):
+        stop = STOP_SPEED if name == "lot-stops" else None
+        validation = lot_arc_scenes("lots-val", 30, 2029, ARC_VALIDATION_PER_LOT, stop)
         behind = [by_bearing(v, f"{v.name}-behind", math.pi / 2, math.pi) for v in validation]
-        return Stage("lot-arcs", list(lot_arc_scenes("lots-train", 300, 5)), list(validation), 0.90, dict(LOT_ENV),
-                     report={"behind": behind})
-    if name == "lot-stops":
-        validation = lot_arc_scenes("lots-val", 30, 2029, ARC_VALIDATION_PER_LOT, STOP_SPEED)
-        behind = [by_bearing(v, f"{v.name}-behind", math.pi / 2, math.pi) for v in validation]
-        return Stage("lot-stops", list(lot_arc_scenes("lots-train", 300, 5, None, STOP_SPEED)), list(validation),
-                     0.90, dict(STOP_ENV), report={"behind": behind})
+        return Stage(name, list(lot_arc_scenes("lots-train", 300, 5, None, stop)), list(validation), 0.90,
+                     dict(LOT_ENV if stop is None else STOP_ENV), report={"behind": behind})
     if name == "reverse-corridor":
         validation = corridor_tasks("reverse-corridor-val", 500, 2027)
         behind = by_bearing(validation, "reverse-corridor-val-behind", 3 * math.pi / 4, math.pi)
@@ -542,12 +538,16 @@ def stage_env(current: Stage, settings: TrainSettings, tolerance: tuple[float, f
     return venv
 
 
+def with_tolerance(config: dict, tolerance) -> dict:
+    """``config`` with its goal tolerance's distance and heading set to ``tolerance`` (m, rad); a
+    speed tolerance it has (the lot-stops stage's) stays."""
+    goal = {**config.get("goal_tolerance", {}), "distance": tolerance[0], "heading": tolerance[1]}
+    return {**config, "goal_tolerance": goal}
+
+
 def validate(model: BaseAlgorithm, current: Stage, settings: TrainSettings, tolerance) -> Evaluation:
     """Success of ``model`` on the stage's validation sets at ``tolerance`` (m, rad)."""
-    config = {"max_steps": settings.max_steps, **current.env, **settings.extra}
-    # the stage's own speed tolerance (lot-stops) stays
-    tol = {**config.get("goal_tolerance", {}), "distance": tolerance[0], "heading": tolerance[1]}
-    config["goal_tolerance"] = tol
+    config = with_tolerance({"max_steps": settings.max_steps, **current.env, **settings.extra}, tolerance)
     return evaluate(sb3_policy(model), current.validation, config, name=f"{current.name}-val")
 
 

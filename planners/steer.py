@@ -220,7 +220,7 @@ class ControllerSteer:
         and ``max_steps`` override the steer's own for this batch. A tolerance is (m, rad): any
         speed, or (m, rad, m/s): the car must also be within that of the target's speed."""
         tol = self.tolerance if tolerance is None else np.array(tolerance, dtype=np.float64)
-        speed = tol[2] if len(tol) > 2 and tol[2] is not None and tol[2] >= 0 else -1.0
+        speed = tol[2] if len(tol) > 2 and tol[2] >= 0 else -1.0  # a None speed reads as nan: any
         tol = np.array([tol[0], tol[1], speed])
         limit = self.max_steps if max_steps is None else int(max_steps)
         segments = self._roll(self.kind, self._net(), starts, first_steps, targets, limit, tol)
