@@ -36,9 +36,11 @@ from tqdm.auto import tqdm
 import scenarios
 from planners import (
     PLANNERS,
+    STOPPING,
     PlanningError,
     Problem,
     check_policy,
+    check_stop_policy,
     plan,
     policy_net,
     problem_config,
@@ -119,11 +121,13 @@ def policy_note(rows: list[dict], checkpoint: str | Path | None) -> str:
 
 
 def made_with(checkpoint: str | Path | None, time_limit: float, settings: dict | None = None,
-              reverse: bool = False) -> dict:
+              reverse: bool = False, stop_checkpoint: str | Path | None = None) -> dict:
     """The fields of a row that say what made it: they change the results, so they are in the key
-    (``reverse``: the car may drive backwards, the env's ``reverse: True``)."""
-    return {"checkpoint": checkpoint_id(checkpoint), "time_limit": float(time_limit),
+    (``reverse``: the car may drive backwards, the env's ``reverse: True``; ``stop_checkpoint``:
+    the stop policy's sha, only in rows planned with one)."""
+    made = {"checkpoint": checkpoint_id(checkpoint), "time_limit": float(time_limit),
             "settings": dict(sorted((settings or {}).items())), "reverse": bool(reverse)}
+    return made if stop_checkpoint is None else {**made, "stop_checkpoint": checkpoint_id(stop_checkpoint)}
 
 
 def planner_sha(planner: str, settings: dict) -> str:
@@ -140,7 +144,8 @@ def made_by(row: dict) -> tuple:
     a policy: a classical baseline's rows hold whichever default the sweep had, and stay valid
     when it changes), the time limit and the settings."""
     checkpoint = row["checkpoint"] if steers_with_policy(row["planner"]) else None
-    return checkpoint, row["time_limit"], json.dumps(row["settings"], sort_keys=True), row["reverse"]
+    stop = row.get("stop_checkpoint") if row["planner"] in STOPPING else None
+    return checkpoint, row["time_limit"], json.dumps(row["settings"], sort_keys=True), row["reverse"], stop
 
 
 def _key(row: dict) -> tuple:
@@ -150,7 +155,8 @@ def _key(row: dict) -> tuple:
 def _describe(row: dict) -> str:
     settings = f", planner settings {json.dumps(row['settings'])}" if row["settings"] else ""
     gear = ", reverse gear" if row["reverse"] else ""
-    return f"checkpoint sha256 {row['checkpoint']}, time limit {row['time_limit']:g} s{settings}{gear}"
+    stop = f", stop policy sha256 {row['stop_checkpoint']}" if row.get("stop_checkpoint") else ""
+    return f"checkpoint sha256 {row['checkpoint']}{stop}, time limit {row['time_limit']:g} s{settings}{gear}"
 
 
 def read_rows(path: Path) -> list[dict]:
@@ -195,18 +201,20 @@ def _load(path: Path) -> tuple[list[dict], int | None]:
 
 def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None, time_limit: float,
               run: bool = True, shard: tuple[int, int] = (0, 1), settings: dict | None = None,
-              backend: str = "local", ray_address: str | None = None, reverse: bool = False) -> list[dict]:
+              backend: str = "local", ray_address: str | None = None, reverse: bool = False,
+              stop_checkpoint: str | Path | None = None) -> list[dict]:
     """Each query: planner, scene, task, seed (plus any label keys). Returns the rows done
     (all of them unless ``run`` is False, which only reads what earlier runs wrote); refuses
     (ResultsError) a results file that holds rows made with another checkpoint, time limit,
-    planner ``settings`` or gear (``reverse``: the car may drive backwards). ``backend`` "ray"
+    planner ``settings``, gear (``reverse``: the car may drive backwards) or stop policy
+    (``stop_checkpoint``, handed to the planners that take one, ``STOPPING``). ``backend`` "ray"
     plans each query as a Ray task (on a local instance, or the cluster at ``ray_address``); only
     that differs: the rows are written, keyed and resumed here alike, in the order they finish."""
     settings = dict(settings or {})
     if {"seed", "time_limit"} & set(settings):
         raise PlanningError("the sweep sets seed and time_limit itself; leave them out of the planner settings")
     given = _settings_per_planner(sorted({q["planner"] for q in queries}), settings, time_limit)
-    made = made_with(checkpoint, time_limit, settings, reverse)
+    made = made_with(checkpoint, time_limit, settings, reverse, stop_checkpoint)
     full = {p: planner_sha(p, given[p]) for p in given}
     queries = [{**q, "scene_sha": scene_sha(q["scene"]), "planner_sha": full[q["planner"]]} for q in queries]
     rows, torn = _load(results)
@@ -245,13 +253,19 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
         # a checkpoint that is no polamp policy, or of another algorithm than a planner's, is refused before planning
         # and so is reverse gear for a planner that drives forward only, or a policy of the other gear
         policy = _policy(checkpoint, made["checkpoint"])
+        stop = None if stop_checkpoint is None else _policy(stop_checkpoint, made["stop_checkpoint"])
+        if stop is not None and not set(given) & set(STOPPING):
+            raise PlanningError(f"no planner of this sweep ({', '.join(given)}) takes a stop policy; "
+                                f"{', '.join(STOPPING)} do")
         for planner in sorted({q["planner"] for q in todo}):
             check_policy(planner, policy)
             problem_config(planner, policy, reverse)
+            if planner in STOPPING:
+                check_stop_policy(planner, stop, settings_for(planner, time_limit=time_limit, **given[planner]))
         _mend(results, torn)
         with results.open("a") as out:
             bar = tqdm(total=len(todo), desc=f"plans ({len(done)} done before)", unit="plan")
-            for row in _execute(todo, checkpoint, time_limit, given, made, backend, ray_address):
+            for row in _execute(todo, checkpoint, time_limit, given, made, backend, ray_address, stop_checkpoint):
                 # the one place rows are written, whichever backend planned them: whole lines, flushed
                 out.write(json.dumps(row) + "\n")
                 out.flush()
@@ -262,12 +276,15 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
 
 
 def plan_query(query: dict, checkpoint: str | Path | bytes | None, time_limit: float, settings: dict,
-               made: dict) -> dict:
+               made: dict, stop_checkpoint: str | Path | bytes | None = None) -> dict:
     """Plan one query and return its row: what both backends run, the local one in this process
     and the Ray one in a task (so their rows differ in nothing but runtime). ``settings`` are
     the query's planner's own; ``made`` is ``made_with``'s; a checkpoint may come as the file's
-    bytes (the Ray backend ships it so, so that a cluster's nodes need not hold the file)."""
+    bytes (the Ray backend ships it so, so that a cluster's nodes need not hold the file); so may
+    the stop policy's, which only the ``STOPPING`` planners are handed."""
     policy = _policy(checkpoint, made["checkpoint"])
+    stops = ({"stop_policy": _policy(stop_checkpoint, made["stop_checkpoint"])}
+             if "stop_checkpoint" in made and query["planner"] in STOPPING else {})
     config = problem_config(query["planner"], policy, made["reverse"])
     config_key = json.dumps(config, sort_keys=True)
     where = (query["scene"], query["task"], made["checkpoint"], config_key)
@@ -278,19 +295,22 @@ def plan_query(query: dict, checkpoint: str | Path | bytes | None, time_limit: f
     if (query["planner"], config_key) not in _WARM:
         # numba compiles a kernel at its first call (a minute and more on a cold cache): a first plan, thrown
         # away, does that here, or the first query of a process would spend its time limit compiling
-        plan(_PROBLEM[where], query["planner"], mine, seed=query["seed"], time_limit=WARM_UP_S, **settings)
+        plan(_PROBLEM[where], query["planner"], mine, seed=query["seed"], time_limit=WARM_UP_S, **stops, **settings)
         _WARM.add((query["planner"], config_key))
-    result = plan(_PROBLEM[where], query["planner"], mine, seed=query["seed"], time_limit=time_limit, **settings)
+    result = plan(_PROBLEM[where], query["planner"], mine, seed=query["seed"], time_limit=time_limit, **stops,
+                  **settings)
     metrics = result.metrics()
     return {**query, "planner_name": metrics.pop("planner"), **metrics, **made}
 
 
-# per process (the driver's, or a Ray worker's, kept across its tasks): the policy of one checkpoint
-# (by sha256: a retrained file under the old name is loaded anew) and the problem of one query's scene
+# per process (the driver's, or a Ray worker's, kept across its tasks): the policies of a sweep's
+# checkpoints (its policy and stop policy, by sha256: a retrained file under the old name is loaded
+# anew) and the problem of one query's scene
 _POLICY: dict[str, object] = {}
 _PROBLEM: dict[tuple, Problem] = {}
 _WARM: set[tuple[str, str]] = set()  # (planner, env config) pairs planned once in this process
 WARM_UP_S = 2.0  # s: the time limit of the thrown-away first plan
+POLICIES_KEPT = 2  # a sweep's policy and its stop policy
 
 
 def _policy(checkpoint: str | Path | bytes | None, sha: str):
@@ -302,25 +322,28 @@ def _policy(checkpoint: str | Path | bytes | None, sha: str):
                 part.write_bytes(checkpoint)
                 part.replace(path)
             checkpoint = path
-        _POLICY.clear()
+        if len(_POLICY) >= POLICIES_KEPT:
+            _POLICY.clear()
         _POLICY[sha] = policy_net(checkpoint)
     return _POLICY[sha]
 
 
 def _execute(todo: list[dict], checkpoint: str | Path | None, time_limit: float, given: dict[str, dict],
-             made: dict, backend: str, ray_address: str | None) -> Iterator[dict]:
+             made: dict, backend: str, ray_address: str | None,
+             stop_checkpoint: str | Path | None = None) -> Iterator[dict]:
     """The rows of ``todo``'s queries as they are planned: one after another here ("local"),
     or as Ray tasks, yielded as each finishes ("ray")."""
     if backend == "local":
         for q in todo:
-            yield plan_query(q, checkpoint, time_limit, given[q["planner"]], made)
+            yield plan_query(q, checkpoint, time_limit, given[q["planner"]], made, stop_checkpoint)
         return
     if backend != "ray":
         raise PlanningError(f"unknown backend {backend!r}: use {' or '.join(BACKENDS)}")
     ray = connect(ray_address)
     task = ray.remote(num_cpus=1)(plan_query_task)
-    shipped = None if checkpoint is None else ray.put(checkpoint_path(checkpoint).read_bytes())
-    yield from completed([task.remote(q, shipped, time_limit, given[q["planner"]], made) for q in todo])
+    shipped, stop = (None if c is None else ray.put(checkpoint_path(c).read_bytes())
+                     for c in (checkpoint, stop_checkpoint))
+    yield from completed([task.remote(q, shipped, time_limit, given[q["planner"]], made, stop) for q in todo])
 
 
 def _settings_per_planner(planners: list[str], settings: dict, time_limit: float) -> dict[str, dict]:
@@ -358,6 +381,9 @@ def sweep_parser(doc: str, results: str, repeats: int, tasks: int) -> argparse.A
     parser.add_argument("--repeats", type=int, default=repeats, help="RRT seeds per task (A* runs once)")
     parser.add_argument("--tasks", type=int, default=tasks)
     parser.add_argument("--checkpoint", default=None, help="SB3 .zip (default: the shipped moving-car policy)")
+    parser.add_argument("--stop-checkpoint", default=None,
+                        help="rrt and astar, with node_speed in --settings: a stop policy (SB3 .zip) that steers every "
+                             "extension again, to a stop (planners.plan's stop_policy; default: none)")
     parser.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT)
     parser.add_argument("--settings", type=json.loads, default={},
                         help='planner settings as JSON, e.g. {"n_neighbors": 3} (see planners.plan)')
@@ -390,7 +416,8 @@ def sweep(queries: list[dict], args: argparse.Namespace) -> tuple[list[dict], st
             require_ray()  # now, not after the results file was read
         rows = run_sweep(queries, args.results, args.checkpoint, args.time_limit, run=not args.report_only,
                          shard=shard, settings=args.settings, backend=backend,
-                         ray_address=getattr(args, "ray_address", None), reverse=getattr(args, "reverse", False))
+                         ray_address=getattr(args, "ray_address", None), reverse=getattr(args, "reverse", False),
+                         stop_checkpoint=getattr(args, "stop_checkpoint", None))
     except (ResultsError, PlanningError, RayMissing) as exc:
         raise SystemExit(f"{Path(sys.argv[0]).name}: {exc}") from None
     partial = f" **Partial: {len(rows)} of {len(queries)} queries done.**" if len(rows) < len(queries) else ""
@@ -400,6 +427,7 @@ def sweep(queries: list[dict], args: argparse.Namespace) -> tuple[list[dict], st
 def command_flags(args: argparse.Namespace) -> str:
     """The sweep options that change results, as a command line shows them (defaults left out)."""
     flags = f" --checkpoint {args.checkpoint}" if args.checkpoint else ""
+    flags += f" --stop-checkpoint {args.stop_checkpoint}" if getattr(args, "stop_checkpoint", None) else ""
     flags += f" --time-limit {args.time_limit:g}" if args.time_limit != DEFAULT_TIME_LIMIT else ""
     flags += f" --settings '{json.dumps(args.settings)}'" if args.settings else ""
     return flags + (" --reverse" if getattr(args, "reverse", False) else "")

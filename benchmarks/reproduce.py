@@ -63,6 +63,7 @@ class Sweep:
     maps: tuple[str, ...] | None = None  # other scenes than the script's maps (lot-stalls)
     reverse: bool = False
     checkpoint: str | None = None  # the policy, if not the planners' default
+    stop_checkpoint: str | None = None  # the stop policy (--stop-checkpoint), if any
     settings: str | None = None  # the planners' settings as JSON (--settings), if not their defaults
 
     @property
@@ -89,6 +90,7 @@ class Sweep:
         out += [] if self.time_limit == DEFAULT_TIME_LIMIT else ["--time-limit", f"{self.time_limit:g}"]
         out += ["--maps", ",".join(self.maps)] if self.maps else []
         out += ["--checkpoint", self.checkpoint] if self.checkpoint else []
+        out += ["--stop-checkpoint", self.stop_checkpoint] if self.stop_checkpoint else []
         out += ["--settings", self.settings] if self.settings else []
         return out + (["--reverse"] if self.reverse else [])
 
@@ -140,12 +142,13 @@ def check(sweep: Sweep, path: Path) -> list[str]:
     rows = read_rows(path)
     problems = []
     shipped = checkpoint_id(None if sweep.checkpoint is None else ROOT / sweep.checkpoint)
-    for key, want in (("checkpoint", shipped), ("time_limit", float(sweep.time_limit)),
+    stop = None if sweep.stop_checkpoint is None else checkpoint_id(ROOT / sweep.stop_checkpoint)
+    for key, want in (("checkpoint", shipped), ("stop_checkpoint", stop), ("time_limit", float(sweep.time_limit)),
                       ("settings", sweep.planner_settings),
                       ("reverse", sweep.reverse)):
         # a classical baseline's rows hold the checkpoint default of their day, which changes nothing
-        other = sorted({str(r[key]) for r in rows
-                        if r[key] != want and (key != "checkpoint" or steers_with_policy(r["planner"]))})
+        other = sorted({str(r.get(key)) for r in rows
+                        if r.get(key) != want and (key != "checkpoint" or steers_with_policy(r["planner"]))})
         if other:
             problems.append(f"rows with {key} {', '.join(other)} (this sweep: {want})")
     stale = sorted({r["scene"] for r in rows if r["scene_sha"] != scene_sha(r["scene"])})

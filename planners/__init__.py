@@ -14,6 +14,7 @@ import importlib
 _EXPORTS = {
     "plan": "planners.api", "settings_for": "planners.api", "PLANNERS": "planners.api", "WAIT": "planners.api",
     "uses_policy": "planners.api", "check_policy": "planners.api", "check_reverse": "planners.api",
+    "check_stop_policy": "planners.api", "STOPPING": "planners.api",
     "steers_with_policy": "planners.api", "problem_config": "planners.api",
     "Problem": "planners.problem", "PlanningError": "planners.problem", "PlanResult": "planners.result",
     "policy_net": "planners.search", "env_config_for": "planners.search", "planning_config": "planners.search",

@@ -25,6 +25,7 @@ from planners.search import (
     SearchSettings,
     Steer,
     check_algo,
+    check_node_speed,
     env_config_for,
     planning_config,
 )
@@ -59,6 +60,20 @@ PLANNERS: dict[str, tuple[type[Search] | type[AStarCMP] | type[OMPLPlanner], dic
 # braking primitives go on below v = 0) and those steered by a policy trained with reverse gear.
 # The classical steers (exponential stabilisation, DWA) and the OMPL baselines drive forward only
 REVERSING = ("rrt", "astar", "rrt+wait", "astar+wait", "astar-cmp", "rl-rrt")
+
+
+# the planners that take a stop policy (``plan(..., stop_policy=...)``): POLAMP's own, which steer
+# every extension a second time with it, to a stop
+STOPPING = ("rrt", "astar", "rrt+wait", "astar+wait")
+
+
+def check_stop_policy(planner: str, stop_policy: PolicyLike, settings: SearchSettings) -> None:
+    """Refuse a stop policy for a planner without stops (``STOPPING``) or without node_speed."""
+    if stop_policy is None:
+        return
+    if planner not in STOPPING:
+        raise PlanningError(f"{planner} takes no stop policy; {', '.join(STOPPING)} do (with node_speed)")
+    check_node_speed(settings)
 
 
 def check_reverse(planner: str) -> None:
@@ -130,7 +145,7 @@ def check_policy(planner: str, policy: PolicyNet | None) -> None:
 
 
 def plan(problem: Problem, planner: str = "rrt", policy: PolicyLike = None, steer: Steer | None = None,
-         **settings) -> PlanResult:
+         stop_policy: PolicyLike = None, **settings) -> PlanResult:
     """Plan ``problem`` with the named planner (a key of ``PLANNERS``).
 
     ``policy`` is a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the shipped
@@ -141,7 +156,12 @@ def plan(problem: Problem, planner: str = "rrt", policy: PolicyLike = None, stee
     ``settings`` are the planner's settings fields (RRTSettings, AStarSettings, CMPSettings,
     ESSettings, DWASettings), e.g. seed, time_limit, max_samples, wait; the "+wait" forms wait
     ``WAIT`` s unless given ``wait``.
+    ``stop_policy`` (with node_speed; ``STOPPING`` planners): a second policy that steers every
+    extension again, to a stop, e.g. ``plan(problem, "rrt", REVERSE, stop_policy=LOTS,
+    node_speed=0.5)`` with ``agents.policy``'s reverse-driving and parking policies.
     """
     checked = settings_for(planner, **settings)
+    check_stop_policy(planner, stop_policy, checked)
     search = PLANNERS[planner][0]
-    return search(problem, policy, checked, steer=steer).plan()
+    stops = {} if stop_policy is None else {"stop_policy": stop_policy}
+    return search(problem, policy, checked, steer=steer, **stops).plan()

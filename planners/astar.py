@@ -63,8 +63,8 @@ class POLAMPAStar(Search):
     settings: AStarSettings
 
     def __init__(self, problem: Problem, policy: PolicyLike = None, settings: AStarSettings | None = None, *,
-                 steer: Steer | None = None) -> None:
-        super().__init__(problem, policy, settings, steer=steer)
+                 steer: Steer | None = None, stop_policy: PolicyLike = None, stop_steer: Steer | None = None) -> None:
+        super().__init__(problem, policy, settings, steer=steer, stop_policy=stop_policy, stop_steer=stop_steer)
         g_max = problem.limits.gamma_max
         self.steering = np.linspace(-g_max, g_max, self.settings.n_steering)
         # the turning-aware part drives forwards only: a car that may reverse gets the map distance
@@ -82,6 +82,8 @@ class POLAMPAStar(Search):
         s = self.settings
         key = (int(math.floor(state[0] / s.cell)), int(math.floor(state[1] / s.cell)),
                int(math.floor((state[2] + math.pi) / s.heading_cell)))
+        # with a stop steer, a stop (where the gear may change) and a moving arrival are two states
+        key += (bool(state[3] == 0.0),) if self.stop_steer is not None else ()
         # with waiting, the same place later is another state: key it by time in wait-long bins
         return key + (int(step * self.problem.dt // self.wait),) if self.wait > 0 else key
 

@@ -158,7 +158,7 @@ class POLAMPRRT(Search):
                     goals.append(goal)
             added = []
             if nodes:
-                for node, (hold, segment) in zip(nodes, self.extend_or_wait(nodes, np.array(goals))):
+                for node, hold, segment in self.extend_or_wait(nodes, np.array(goals)):
                     if segment.reached:
                         added.append(self.add_edge(node, hold, segment))
                         if not self.settings.keep_all:

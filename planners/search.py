@@ -297,6 +297,13 @@ class SearchSettings(PlannerSettings):
         require(is_non_negative(self.wait), "wait", "a number of seconds >= 0 (0: never stand still)", self.wait)
 
 
+def check_node_speed(settings: PlannerSettings) -> None:
+    """Refuse a stop policy for settings without node_speed: its arrivals would not be braked to rest."""
+    if getattr(settings, "node_speed", None) is None:
+        raise PlanningError("a stop policy steers the extensions to stops: set node_speed, the speed (m/s) at "
+                            "which they may arrive before braking to rest (e.g. 0.5)")
+
+
 def check_steer(steer: Steer) -> None:
     """Refuse a steer without RLSteer's interface (``Steer``) before the search calls into it."""
     missing = [name for name in ("steer", "hold") if not callable(getattr(steer, name, None))]
@@ -314,6 +321,11 @@ class Search(ABC):
     shared between queries, a recording or stub one in tests), else with an RLSteer it builds
     from ``policy`` (a PolicyNet, an SB3 PPO model, a checkpoint path, or None for the planners'
     default policy). Goal attempts always use the settings' tolerance and steer_steps.
+
+    ``stop_policy`` (or ``stop_steer``), with node_speed set: a second policy, trained to stop
+    at its targets (stage lot-stops), steers every extension a second time, to a stop; both
+    arrivals join the tree, so the tree holds moving nodes (from which the driving policy goes on
+    at speed) and nodes at rest (where the gear may change). Goal attempts are steered by both.
     """
 
     name = "search"
@@ -323,7 +335,7 @@ class Search(ABC):
     policy_algo: ClassVar[str] = "ppo"
 
     def __init__(self, problem: Problem, policy: PolicyLike = None, settings: SearchSettings | None = None, *,
-                 steer: Steer | None = None) -> None:
+                 steer: Steer | None = None, stop_policy: PolicyLike = None, stop_steer: Steer | None = None) -> None:
         settings = self.settings_type() if settings is None else settings
         if not isinstance(settings, self.settings_type):
             raise PlanningError(f"{self.name} takes {self.settings_type.__name__}, got {type(settings).__name__}")
@@ -335,7 +347,9 @@ class Search(ABC):
             raise PlanningError("give a policy or a steer, not both")
         check_steer(steer)
         self.steer = steer
-        self._rollouts_before = steer.rollouts  # a shared steer has counted other searches' rollouts
+        self.stop_steer = self.make_stop_steer(stop_policy, stop_steer)
+        # a shared steer has counted other searches' rollouts
+        self._rollouts_before = self.rollouts()
         self.rng = np.random.default_rng(settings.seed)
         self.tree = Tree(problem.start)
         # waiting only pays among moving cars; in a static scene it would just revisit states later
@@ -357,6 +371,35 @@ class Search(ABC):
         self.problem = self.problem.for_policy(env_config_for(net))  # observed as the policy was trained
         return RLSteer(net, self.problem, s.tolerance, s.steer_steps)
 
+    def make_stop_steer(self, stop_policy: PolicyLike, stop_steer: Steer | None) -> Steer | None:
+        """The steer to stops (``stop_policy``'s RL-Steer, or ``stop_steer`` as given), or None
+        without either. Refused without node_speed (its arrivals would not be braked to rest), and
+        for a policy that observes the problem otherwise than the search's policy or drives in
+        another gear."""
+        if stop_policy is None and stop_steer is None:
+            return None
+        if stop_policy is not None and stop_steer is not None:
+            raise PlanningError("give a stop policy or a stop steer, not both")
+        check_node_speed(self.settings)
+        if stop_steer is None:
+            net = policy_net(stop_policy)
+            check_algo(self.name, self.policy_algo, net)
+            config = planning_config(net, self.problem.limits.v_min < 0)
+            if self.problem.for_policy(config) is not self.problem:
+                raise PlanningError(f"the stop policy was trained with the env options {config}, which the "
+                                    f"problem (as the search's policy observes it: {self.problem.config}) does "
+                                    "not have: pair policies that observe the scene alike")
+            stop_steer = RLSteer(net, self.problem, self.settings.tolerance, self.settings.steer_steps)
+        check_steer(stop_steer)
+        return stop_steer
+
+    def steers(self) -> list[Steer]:
+        """The search's steers: its policy's, then its stop policy's when it has one."""
+        return [self.steer] + ([] if self.stop_steer is None else [self.stop_steer])
+
+    def rollouts(self) -> int:
+        return sum(steer.rollouts for steer in self.steers())
+
     # ------------------------------------------------------------ shared steps
     def out_of_time(self) -> bool:
         limit = self.settings.time_limit
@@ -367,17 +410,24 @@ class Search(ABC):
         self._bar.update(n)
 
     def steer_to_states(self, nodes: list[int], targets: np.ndarray) -> list[Segment]:
-        """RL-Steer from tree ``nodes`` to intermediate ``targets``, as one batch (A*'s primitives)."""
-        s, tree = self.settings, self.tree
-        return self.stopped(self.steer.steer(tree.states[nodes], tree.steps[nodes], targets, s.extension_tolerance,
-                                             s.node_steps))
+        """RL-Steer from tree ``nodes`` to intermediate ``targets``, as one batch (A*'s
+        primitives): ``extend_or_wait``'s segments, without waiting."""
+        return [segment for _, _, segment in self.extend_or_wait(nodes, targets, wait=False)]
 
-    def extend_or_wait(self, nodes: list[int], targets: np.ndarray) -> list[tuple[Segment | None, Segment]]:
+    def extend_or_wait(self, nodes: list[int], targets: np.ndarray,
+                       wait: bool = True) -> list[tuple[int, Segment | None, Segment]]:
         """``steer_or_wait`` towards intermediate ``targets`` (RRT's extensions), each arrival
-        brought to rest where node_speed asks for stops."""
+        brought to rest where node_speed asks for stops: (node, hold, segment) per node, and with
+        a stop steer a second one per node, steered to a stop by it (the first then by the
+        search's policy at any speed)."""
         s = self.settings
-        pairs = self.steer_or_wait(nodes, targets, s.extension_tolerance, s.node_steps)
-        return list(zip([hold for hold, _ in pairs], self.stopped([segment for _, segment in pairs])))
+        if self.stop_steer is None:
+            pairs = self.steer_or_wait(nodes, targets, s.extension_tolerance, s.node_steps, wait=wait)
+            return list(zip(nodes, [hold for hold, _ in pairs], self.stopped([segment for _, segment in pairs])))
+        moving = self.steer_or_wait(nodes, targets, tuple(s.node_tolerance), s.node_steps, wait=wait)
+        stops = self.steer_or_wait(nodes, targets, s.extension_tolerance, s.node_steps, self.stop_steer, wait)
+        return ([(n, hold, segment) for n, (hold, segment) in zip(nodes, moving)]
+                + list(zip(nodes, [hold for hold, _ in stops], self.stopped([segment for _, segment in stops]))))
 
     def stopped(self, segments: list[Segment]) -> list[Segment]:
         """With node_speed, each segment that arrives (at most that fast) brakes on to v = 0 (the
@@ -399,19 +449,20 @@ class Search(ABC):
                              seg.outcome if hold.reached else hold.outcome)
         return out
 
-    def steer_or_wait(self, nodes: list[int], targets: np.ndarray, tolerance=None,
-                      max_steps: int | None = None) -> list[tuple[Segment | None, Segment]]:
-        """Per node (hold, segment): the steer at once, or (when ``wait`` is on and that fails)
-        after standing ``wait`` seconds (``hold``, None if not used); all in one batch."""
-        tree = self.tree
-        if not self.wait or not nodes:
-            segments = self.steer.steer(tree.states[nodes], tree.steps[nodes], targets, tolerance, max_steps)
+    def steer_or_wait(self, nodes: list[int], targets: np.ndarray, tolerance=None, max_steps: int | None = None,
+                      steer: Steer | None = None, wait: bool = True) -> list[tuple[Segment | None, Segment]]:
+        """Per node (hold, segment): ``steer`` (the search's own by default) at once, or (when
+        ``wait`` is on and that fails) after standing ``wait`` seconds (``hold``, None if not
+        used); all in one batch."""
+        tree, steer = self.tree, self.steer if steer is None else steer
+        if not (self.wait and wait) or not nodes:
+            segments = steer.steer(tree.states[nodes], tree.steps[nodes], targets, tolerance, max_steps)
             return [(None, s) for s in segments]
         holds = self.steer.hold(tree.states[nodes], tree.steps[nodes], self.wait)
         waited = [i for i, h in enumerate(holds) if h.reached]
         starts = np.concatenate([tree.states[nodes], np.array([holds[i].end for i in waited]).reshape(-1, 5)])
         steps = np.concatenate([tree.steps[nodes], np.array([holds[i].last_step for i in waited], dtype=np.int64)])
-        segments = self.steer.steer(starts, steps, np.concatenate([targets, targets[waited]]), tolerance, max_steps)
+        segments = steer.steer(starts, steps, np.concatenate([targets, targets[waited]]), tolerance, max_steps)
         out = [(None, s) for s in segments[:len(nodes)]]
         for i, late in zip(waited, segments[len(nodes):]):
             if not out[i][1].reached and late.reached:
@@ -425,13 +476,20 @@ class Search(ABC):
         return self.tree.add(node, segment)
 
     def try_goal(self, nodes: list[int]) -> bool:
-        """Steer to the goal from every node within D of it (one batch); keep the first verified plan."""
+        """Steer to the goal from every node within D of it (one batch per steer: the search's,
+        then the stop steer's); keep the first verified plan."""
         tree, goal = self.tree, self.problem.goal
         near = [i for i in nodes if tree.alive[i] and self._goal_in_reach(tree.states[i])]
         if not near:
             return False
         s = self.settings
-        attempts = self.steer_or_wait(near, np.repeat(goal[None], len(near), 0), s.tolerance, s.steer_steps)
+        targets = np.repeat(goal[None], len(near), 0)
+        return any(self._accept_first(near, self.steer_or_wait(near, targets, s.tolerance, s.steer_steps, steer))
+                   for steer in self.steers())
+
+    def _accept_first(self, near: list[int], attempts: list[tuple[Segment | None, Segment]]) -> bool:
+        """Verify the goal ``attempts`` from ``near`` in turn; True at the first that passes."""
+        tree = self.tree
         for node, (hold, segment) in zip(near, attempts):
             if not (segment.reached and tree.alive[node]):
                 continue
@@ -474,7 +532,7 @@ class Search(ABC):
         finally:
             self._bar.close()
         runtime = time.perf_counter() - self._started
-        common = dict(planner=self.name, samples=self.samples, rollouts=self.steer.rollouts - self._rollouts_before,
+        common = dict(planner=self.name, samples=self.samples, rollouts=self.rollouts() - self._rollouts_before,
                       runtime=runtime, tree=self.tree.edges())
         if self.found is not None:
             path, traj, _ = self.found

@@ -134,6 +134,7 @@ def _plan(args: argparse.Namespace) -> int:
         Problem,
         check_policy,
         check_reverse,
+        check_stop_policy,
         plan,
         policy_net,
         problem_config,
@@ -156,6 +157,8 @@ def _plan(args: argparse.Namespace) -> int:
         settings["wait"] = args.wait
     if args.node_speed is not None:
         settings["node_speed"] = args.node_speed
+    if args.goal_bias is not None:
+        settings["goal_bias"] = args.goal_bias
     try:  # everything that can be refused is, before the (long) search
         tolerance = getattr(settings_for(args.planner, **settings), "tolerance", (0.5, math.pi / 18))
         if args.reverse:
@@ -169,6 +172,10 @@ def _plan(args: argparse.Namespace) -> int:
             raise PlanningError(f"{args.planner} steers with its own controller; it takes no --checkpoint")
         else:
             policy = None
+        stop_policy = None
+        if args.stop_checkpoint is not None:
+            check_stop_policy(args.planner, args.stop_checkpoint, settings_for(args.planner, **settings))
+            stop_policy = policy_net(args.stop_checkpoint)
         try:
             config = problem_config(args.planner, policy, args.reverse)
         except PlanningError as exc:
@@ -178,7 +185,11 @@ def _plan(args: argparse.Namespace) -> int:
     except (PlanningError, KeyError) as exc:
         print(f"polamp plan: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
         return 2
-    result = plan(problem, args.planner, policy, **settings)
+    try:  # the stop policy is checked against the problem as the search's policy observes it
+        result = plan(problem, args.planner, policy, stop_policy=stop_policy, **settings)
+    except PlanningError as exc:
+        print(f"polamp plan: {exc}", file=sys.stderr)
+        return 2
     print(json.dumps({"scene": scene, "task": args.task, "npcs": len(problem.npcs), "reverse": args.reverse,
                       **result.metrics()}, indent=2))
     from planners.show import plot_plan, replay
@@ -356,6 +367,12 @@ def main(argv: list[str] | None = None) -> int:
                       help="rrt and astar: reach every intermediate state at most this fast (m/s), so that each is a "
                            "place to change gear (with --reverse and a policy trained to stop, stage lot-stops; "
                            "default: any speed, the paper's)")
+    plan.add_argument("--stop-checkpoint", type=Path, default=None,
+                      help="rrt and astar, with --node-speed: a second policy, trained to stop (the shipped parking "
+                           "policy, agents/checkpoints/polamp_ppo_lots.zip), that steers every extension again, to "
+                           "a stop; the tree then holds moving nodes and stops (default: none)")
+    plan.add_argument("--goal-bias", type=float, default=None,
+                      help="rrt: the share of samples drawn in the goal's approach cone (default 0, the paper's)")
     plan.add_argument("--seed", type=int, default=0)
     plan.add_argument("--checkpoint", type=Path, default=None,
                       help="SB3 .zip (default: the shipped moving-car policy, polamp_ppo_dynamic.zip; rl-rrt "

@@ -294,3 +294,31 @@ def test_the_reverse_table_counts_gear_changes_and_splits_by_forward_feasibility
     assert "static_maps-astar-cmp-on-lot-stalls-reverse:begin" in section
     assert "`python benchmarks/static_maps.py --planners astar-cmp --maps lot-stalls --time-limit 20 --reverse`" \
         in section
+
+
+def test_a_stop_policy_goes_to_the_stopping_planners_and_into_the_resume_key(planning, tmp_path, monkeypatch):
+    """--stop-checkpoint: the rrt and astar queries are planned with it (A*-CMP's without), each
+    row records its sha, and a rerun without it (or with another) is refused, not mixed."""
+    from agents.policy import SHIPPED
+
+    calls = []
+    monkeypatch.setattr(planning, "plan", lambda problem, planner, policy, stop_policy=None, **settings:
+                        calls.append((planner, stop_policy)) or fake_result())
+    monkeypatch.setattr(planning, "_WARM", set())
+    results, stops = tmp_path / "r.jsonl", {"node_speed": 0.5}
+    queries = [QUERY, {**QUERY, "planner": "astar-cmp"}]
+    rows = planning.run_sweep(queries, results, STATIC, 60.0, settings=stops, stop_checkpoint=SHIPPED)
+    assert [planner for planner, _ in calls] == ["rrt", "rrt", "astar-cmp", "astar-cmp"]  # each warmed up first
+    assert calls[0][1] is calls[1][1] is not None and calls[2][1] is calls[3][1] is None  # A*-CMP takes none
+    assert np.array_equal(calls[0][1].weights[0], planning.policy_net(SHIPPED).weights[0])  # the stop policy's
+    assert not np.array_equal(calls[0][1].weights[0], planning.policy_net(STATIC).weights[0])
+    assert all(r["stop_checkpoint"] == planning.checkpoint_id(SHIPPED) for r in rows)
+    assert planning.run_sweep(queries, results, STATIC, 60.0, settings=stops, stop_checkpoint=SHIPPED) == rows
+    for other in (None, STATIC):
+        with pytest.raises(planning.ResultsError, match="made with other settings") as caught:
+            planning.run_sweep(queries, results, STATIC, 60.0, settings=stops, stop_checkpoint=other)
+        assert f"stop policy sha256 {planning.checkpoint_id(SHIPPED)}" in str(caught.value)
+    with pytest.raises(planning.PlanningError, match="set node_speed"):
+        planning.run_sweep([QUERY], tmp_path / "n.jsonl", STATIC, 60.0, stop_checkpoint=SHIPPED)
+    with pytest.raises(planning.PlanningError, match="takes a stop policy"):
+        planning.run_sweep([queries[1]], tmp_path / "c.jsonl", STATIC, 60.0, stop_checkpoint=SHIPPED)
