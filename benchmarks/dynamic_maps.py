@@ -79,7 +79,7 @@ def main() -> None:
     write_section(args.out, name, (
         f"## Planning among moving cars (`{cmd}`)\n\n"
         f"{args.tasks} tasks per point, {runs}; time limit {args.time_limit:g} s; target: SR >= 92 % up to 50 NPCs."
-        f"{cmp_note(rows)}{policy_note(rows, args.checkpoint)} Figure: `{shown(args.figure)}`. "
+        f"{cmp_note(rows)}{policy_note(rows, args.checkpoint, args.stop_checkpoint)} Figure: `{shown(args.figure)}`. "
         f"{machine_line()}.{partial}\n\n{table}\n"))
 
 

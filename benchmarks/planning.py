@@ -112,12 +112,15 @@ def _legacy_scene_sha(scene: str) -> str:
     return LEGACY_SCENE_SHA.get(scenarios.source(scene).name.split(".json")[0]) or scene_sha(scene)
 
 
-def policy_note(rows: list[dict], checkpoint: str | Path | None) -> str:
+def policy_note(rows: list[dict], checkpoint: str | Path | None, stop_checkpoint: str | Path | None = None) -> str:
     """A caption's sentence naming the policy that the table's POLAMP rows steered with (its
-    file and sha256), or nothing when no planner of ``rows`` steers with one."""
+    file and sha256) and their stop policy if they had one, or nothing when no planner of
+    ``rows`` steers with one."""
     if not any(steers_with_policy(r["planner"]) for r in rows):
         return ""
-    return f" Policy: `{shown(checkpoint_path(checkpoint))}` (sha256 {checkpoint_id(checkpoint)})."
+    stops = "" if stop_checkpoint is None else (f"; stop policy `{shown(checkpoint_path(stop_checkpoint))}` "
+                                                 f"(sha256 {checkpoint_id(stop_checkpoint)})")
+    return f" Policy: `{shown(checkpoint_path(checkpoint))}` (sha256 {checkpoint_id(checkpoint)}){stops}."
 
 
 def made_with(checkpoint: str | Path | None, time_limit: float, settings: dict | None = None,
@@ -346,15 +349,26 @@ def _execute(todo: list[dict], checkpoint: str | Path | None, time_limit: float,
     yield from completed([task.remote(q, shipped, time_limit, given[q["planner"]], made, stop) for q in todo])
 
 
+def setting_names(planner: str) -> set[str]:
+    """The names of ``planner``'s settings fields (none for an unknown planner)."""
+    return {f.name for f in fields(PLANNERS[planner][0].settings_type)} if planner in PLANNERS else set()
+
+
+def own_settings(planner: str, settings: dict) -> dict:
+    """The part of a sweep's ``settings`` that ``planner`` has: what it was given, and what its
+    rows' planner_sha is of (a row records the sweep's settings in full)."""
+    return {k: v for k, v in settings.items() if k in setting_names(planner)}
+
+
 def _settings_per_planner(planners: list[str], settings: dict, time_limit: float) -> dict[str, dict]:
     """Each planner gets the settings it has (a sweep of RRT and A* may set n_neighbors, which
     only RRT takes), checked now rather than mid-sweep; a setting no planner has is an error."""
-    names = {p: {f.name for f in fields(PLANNERS[p][0].settings_type)} if p in PLANNERS else set() for p in planners}
+    names = {p: setting_names(p) for p in planners}
     unknown = sorted(set(settings) - set().union(*names.values()))
     if unknown:
         raise PlanningError(f"no planner of this sweep ({', '.join(planners)}) has the setting"
                             f"{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}")
-    given = {p: {k: v for k, v in settings.items() if k in names[p]} for p in planners}
+    given = {p: own_settings(p, settings) for p in planners}
     for p in planners:
         settings_for(p, time_limit=time_limit, **given[p])  # also refuses an unknown planner
     return given

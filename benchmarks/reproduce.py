@@ -37,7 +37,15 @@ import dynamic_maps
 import paper
 import static_maps
 from planners import steers_with_policy
-from planning import DEFAULT_TIME_LIMIT, ResultsError, checkpoint_id, planner_sha, read_rows, scene_sha
+from planning import (
+    DEFAULT_TIME_LIMIT,
+    ResultsError,
+    checkpoint_id,
+    own_settings,
+    planner_sha,
+    read_rows,
+    scene_sha,
+)
 from report import BENCHMARKS_MD, ROOT, shown, write_section
 
 BENCHMARKS = Path(__file__).resolve().parent
@@ -106,6 +114,12 @@ class Sweep:
         return self.repeats if planner in ("rrt", *dynamic_maps.BASELINES) else 1
 
 
+# how the reverse sweeps plan: the policy, its stop policy and the planners' settings
+REVERSE_PLANNING = dict(checkpoint="agents/checkpoints/polamp_ppo_reverse.zip",
+                        stop_checkpoint="agents/checkpoints/polamp_ppo_lots.zip",
+                        settings='{"node_speed": 0.5, "goal_bias": 0.1}')
+
+
 # the paper's sweeps, each with the flags its results file in benchmarks/results/ was (or is being) made with;
 # the baselines not yet run get their script's defaults (60 s, 5 seeds static, 10 among moving cars)
 SWEEPS = (
@@ -121,13 +135,12 @@ SWEEPS = (
     Sweep("dynamic_maps", ("astar-cmp",), counts=ALL_COUNTS, time_limit=20),
     Sweep("dynamic_maps", ("rrt-dwa",), repeats=10, counts=ALL_COUNTS),
     Sweep("dynamic_maps", ("rrtx-dubins",), repeats=10, counts=ALL_COUNTS),
-    # not the paper's: the parking lot with stalls and Map1-3, with reverse gear and the shipped parking
-    # policy, every node a stop (node_speed); the shipped reverse policy's lot-stalls rows, 20 %, are in
-    # results/archive/
-    Sweep("static_maps", ("rrt", "astar"), repeats=5, maps=("lot-stalls",), reverse=True,
-          checkpoint="agents/checkpoints/polamp_ppo_lots.zip", settings='{"node_speed": 0.5}'),
-    Sweep("static_maps", ("rrt", "astar"), repeats=5, reverse=True,
-          checkpoint="agents/checkpoints/polamp_ppo_lots.zip", settings='{"node_speed": 0.5}'),
+    # not the paper's: the parking lot with stalls and Map1-3, with reverse gear: the shipped reverse policy
+    # drives, the parking policy steers every extension again to a stop (node_speed), and an RRT sample in
+    # ten is drawn in the goal's approach cone. The rows of the reverse policy alone (lot-stalls 20 %) and
+    # of the parking policy alone are in results/archive/
+    Sweep("static_maps", ("rrt", "astar"), repeats=5, maps=("lot-stalls",), reverse=True, **REVERSE_PLANNING),
+    Sweep("static_maps", ("rrt", "astar"), repeats=5, reverse=True, **REVERSE_PLANNING),
 )
 SMOKE = (
     Sweep("static_maps", ("rrt", "astar-cmp"), repeats=1, tasks=1, time_limit=5),
@@ -155,8 +168,9 @@ def check(sweep: Sweep, path: Path) -> list[str]:
     if stale:
         problems.append(f"rows made on another version of {', '.join(stale[:3])}{' ...' if len(stale) > 3 else ''} "
                         "than the shipped scene files (delete the file to redo it)")
-    changed = sorted({r["planner"] for r in rows if r["planner"] in sweep.planners
-                      and r.get("planner_sha") not in (None, planner_sha(r["planner"], sweep.planner_settings))})
+    shas = {p: planner_sha(p, own_settings(p, sweep.planner_settings)) for p in sweep.planners}
+    changed = sorted({r["planner"] for r in rows if r["planner"] in shas
+                      and r.get("planner_sha") not in (None, shas[r["planner"]])})
     if changed:
         problems.append(f"rows of {', '.join(changed)} made with other defaults of the planner than the code's now")
     strangers = sorted({r["planner"] for r in rows} - set(sweep.planners))

@@ -157,7 +157,7 @@ def main() -> None:
         f"successes, runtimes all queries; targets: {TARGETS.get(maps, TARGETS[MAPS])}. "
         f"Forward-feasible: a forward path exists (`benchmarks/{FEASIBILITY.get(maps, FEASIBILITY[MAPS])}`)."
         f"{gear}{extra}"
-        f"{policy_note(rows, args.checkpoint)} "
+        f"{policy_note(rows, args.checkpoint, args.stop_checkpoint)} "
         f"{machine_line()}.{partial}\n\n{table}\n"))
 
 

@@ -87,17 +87,24 @@ def test_a_sweep_with_planner_settings_passes_them_and_refuses_rows_without(repr
     import planning
 
     (lots,) = [s for s in reproduce.SWEEPS if s.settings and s.maps == ("lot-stalls",)]
-    assert lots.flags()[-3:] == ["--settings", '{"node_speed": 0.5}', "--reverse"]
-    assert "--settings '{\"node_speed\": 0.5}'" in lots.command()  # as a shell takes it
+    settings = '{"node_speed": 0.5, "goal_bias": 0.1}'
+    assert lots.flags()[-5:] == ["--stop-checkpoint", "agents/checkpoints/polamp_ppo_lots.zip", "--settings", settings,
+                                 "--reverse"]
+    assert f"--settings '{settings}'" in lots.command()  # as a shell takes it
+    stop = planning.checkpoint_id(reproduce.ROOT / lots.stop_checkpoint)
     row = {"planner": "rrt", "scene": "lot-stalls", "task": 0, "seed": 0, "success": False, "time_to_reach_s": None,
            "samples": 0, "rollouts": 0, "runtime_s": 1.0, "message": "", "time_limit": 60.0, "reverse": True,
            "checkpoint": planning.checkpoint_id(reproduce.ROOT / lots.checkpoint), "settings": {},
-           "scene_sha": planning.scene_sha("lot-stalls")}
+           "stop_checkpoint": stop, "scene_sha": planning.scene_sha("lot-stalls")}
     path = tmp_path / "rows.jsonl"
     path.write_text(json.dumps(row) + "\n")
-    assert any("rows with settings {} (this sweep: {'node_speed': 0.5})" in p for p in reproduce.check(lots, path))
-    path.write_text(json.dumps({**row, "settings": {"node_speed": 0.5}}) + "\n")
-    assert not any("settings" in p for p in reproduce.check(lots, path))
+    assert any("rows with settings {} (this sweep: {'node_speed': 0.5, 'goal_bias': 0.1})" in p
+               for p in reproduce.check(lots, path))
+    path.write_text(json.dumps({**row, "settings": json.loads(settings)}) + "\n")
+    assert reproduce.check(lots, path) == []
+    # rows made without the stop policy are another sweep's
+    path.write_text(json.dumps({**row, "settings": json.loads(settings), "stop_checkpoint": None}) + "\n")
+    assert any(f"rows with stop_checkpoint None (this sweep: {stop})" in p for p in reproduce.check(lots, path))
 
 
 def test_the_sweeps_name_the_committed_results_files(reproduce):

@@ -162,7 +162,8 @@ def test_a_setting_added_later_and_left_off_keeps_the_shipped_rows_valid(plannin
         for line in path.read_text().splitlines():
             row = json.loads(line)
             if row.get("planner_sha") is not None:
-                assert row["planner_sha"] == planning.planner_sha(row["planner"], row["settings"]), path.name
+                own = planning.own_settings(row["planner"], row["settings"])  # a sweep of rrt and astar: rrt's only
+                assert row["planner_sha"] == planning.planner_sha(row["planner"], own), path.name
                 checked += 1
     assert checked > 1000
 
@@ -271,6 +272,10 @@ def test_a_table_names_the_policy_its_polamp_rows_steered_with(planning):
         f" Policy: `agents/checkpoints/{DYNAMIC.name}` (sha256 {sha}).")
     assert hashlib.sha256(STATIC.read_bytes()).hexdigest()[:16] in planning.policy_note([{"planner": "astar"}], STATIC)
     assert planning.policy_note([{"planner": "rrt-dwa"}, {"planner": "astar-cmp"}], None) == ""  # no policy steers
+    static = hashlib.sha256(STATIC.read_bytes()).hexdigest()[:16]
+    assert planning.policy_note([{"planner": "rrt"}], None, STATIC) == (
+        f" Policy: `agents/checkpoints/{DYNAMIC.name}` (sha256 {sha}); stop policy "
+        f"`agents/checkpoints/{STATIC.name}` (sha256 {static}).")
 
 
 def test_the_reverse_table_counts_gear_changes_and_splits_by_forward_feasibility(planning, tmp_path):
