@@ -421,13 +421,15 @@ class Search(ABC):
         a stop steer a second one per node, steered to a stop by it (the first then by the
         search's policy at any speed)."""
         s = self.settings
-        if self.stop_steer is None:
-            pairs = self.steer_or_wait(nodes, targets, s.extension_tolerance, s.node_steps, wait=wait)
-            return list(zip(nodes, [hold for hold, _ in pairs], self.stopped([segment for _, segment in pairs])))
-        moving = self.steer_or_wait(nodes, targets, tuple(s.node_tolerance), s.node_steps, wait=wait)
-        stops = self.steer_or_wait(nodes, targets, s.extension_tolerance, s.node_steps, self.stop_steer, wait)
-        return ([(n, hold, segment) for n, (hold, segment) in zip(nodes, moving)]
-                + list(zip(nodes, [hold for hold, _ in stops], self.stopped([segment for _, segment in stops]))))
+        # (steer, tolerance, whether its arrivals brake to rest)
+        batches = ([(self.steer, s.extension_tolerance, True)] if self.stop_steer is None else
+                   [(self.steer, tuple(s.node_tolerance), False), (self.stop_steer, s.extension_tolerance, True)])
+        out: list[tuple[int, Segment | None, Segment]] = []
+        for steer, tolerance, brake in batches:
+            pairs = self.steer_or_wait(nodes, targets, tolerance, s.node_steps, steer, wait)
+            segments = [segment for _, segment in pairs]
+            out += zip(nodes, [hold for hold, _ in pairs], self.stopped(segments) if brake else segments)
+        return out
 
     def stopped(self, segments: list[Segment]) -> list[Segment]:
         """With node_speed, each segment that arrives (at most that fast) brakes on to v = 0 (the
