@@ -347,6 +347,8 @@ class Search(ABC):
             raise PlanningError("give a policy or a steer, not both")
         check_steer(steer)
         self.steer = steer
+        # a car that may reverse (its policy trained so): the searches' targets lie behind it too
+        self.reverse = self.problem.limits.v_min < 0
         self.stop_steer = self.make_stop_steer(stop_policy, stop_steer)
         # a shared steer has counted other searches' rollouts
         self._rollouts_before = self.rollouts()
@@ -354,8 +356,6 @@ class Search(ABC):
         self.tree = Tree(problem.start)
         # waiting only pays among moving cars; in a static scene it would just revisit states later
         self.wait = settings.wait if len(problem.npcs) else 0.0
-        # a car that may reverse (its policy trained so): the searches' targets lie behind it too
-        self.reverse = self.problem.limits.v_min < 0
         self.samples = 0
         self.rejected: list[str] = []
         self.exhausted = False  # set by a search whose frontier emptied before its sample limit
@@ -384,7 +384,7 @@ class Search(ABC):
         if stop_steer is None:
             net = policy_net(stop_policy)
             check_algo(self.name, self.policy_algo, net)
-            config = planning_config(net, self.problem.limits.v_min < 0)
+            config = planning_config(net, self.reverse)
             if self.problem.for_policy(config) is not self.problem:
                 raise PlanningError(f"the stop policy was trained with the env options {config}, which the "
                                     f"problem (as the search's policy observes it: {self.problem.config}) does "

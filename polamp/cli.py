@@ -160,7 +160,8 @@ def _plan(args: argparse.Namespace) -> int:
     if args.goal_bias is not None:
         settings["goal_bias"] = args.goal_bias
     try:  # everything that can be refused is, before the (long) search
-        tolerance = getattr(settings_for(args.planner, **settings), "tolerance", (0.5, math.pi / 18))
+        checked = settings_for(args.planner, **settings)
+        tolerance = getattr(checked, "tolerance", (0.5, math.pi / 18))
         if args.reverse:
             check_reverse(args.planner)
         if uses_policy(args.planner):
@@ -174,7 +175,7 @@ def _plan(args: argparse.Namespace) -> int:
             policy = None
         stop_policy = None
         if args.stop_checkpoint is not None:
-            check_stop_policy(args.planner, args.stop_checkpoint, settings_for(args.planner, **settings))
+            check_stop_policy(args.planner, args.stop_checkpoint, checked)
             stop_policy = policy_net(args.stop_checkpoint)
         try:
             config = problem_config(args.planner, policy, args.reverse)
