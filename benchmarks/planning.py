@@ -57,7 +57,7 @@ QUERY_KEYS = ("planner", "scene", "task", "seed")
 RUN_FIELDS = ("seed", "time_limit", "progress")
 # settings added after rows were made, with the value that does what the code did before them:
 # while a sweep leaves one so, it is left out of planner_sha and the older rows stay valid
-LATER_SETTINGS = {"node_speed": None}
+LATER_SETTINGS = {"node_speed": None, "metric": "turn"}
 # the scene files rows were made on before rows recorded theirs: the dynamic maps' NPC scripts
 # then ended at 60 s (they drive to 150 s since); every other shipped scene file is unchanged
 LEGACY_SCENE_SHA = {"map2-dyn": "2ee4290aecf11927", "map3-dyn": "85ca272e0e52b61d"}

@@ -117,7 +117,7 @@ class Sweep:
 # how the reverse sweeps plan: the policy, its stop policy and the planners' settings
 REVERSE_PLANNING = dict(checkpoint="agents/checkpoints/polamp_ppo_reverse.zip",
                         stop_checkpoint="agents/checkpoints/polamp_ppo_lots.zip",
-                        settings='{"node_speed": 0.5, "goal_bias": 0.1}')
+                        settings='{"node_speed": 0.5, "goal_bias": 0.1, "metric": "reeds_shepp"}')
 
 
 # the paper's sweeps, each with the flags its results file in benchmarks/results/ was (or is being) made with;

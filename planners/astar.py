@@ -11,7 +11,10 @@ The search ends as soon as a goal attempt (from any successor within D) succeeds
 The paper leaves h open. The default, ``heuristic="map"``, is the turning-aware cost-to-go over
 the static map that A*-CMP uses (``planners.cost_to_go``): it knows from which side the goal must
 be entered, so the search arrives facing the goal, where RL-Steer's goal attempts succeed; a
-successor from which the map says the goal cannot be reached is dropped. ``"euclidean"`` is
+successor from which the map says the goal cannot be reached is dropped. Its turning-aware part
+drives forwards only, so for a car that may reverse h is the larger of the map distance and the
+Reeds-Shepp length to the goal's pose (both lower bounds on the way there, as in Hybrid A*,
+Dolgov et al. 2010). ``"euclidean"`` is
 the straight-line distance: on Map1 with the moving-car policy and the goal cone (pi/4, pi/2)
 it solves 13 of 20 tasks, the map h 18, and the map h without the cone (the defaults) 19
 (benchmarks/tune_map1.py).
@@ -67,7 +70,8 @@ class POLAMPAStar(Search):
         super().__init__(problem, policy, settings, steer=steer, stop_policy=stop_policy, stop_steer=stop_steer)
         g_max = problem.limits.gamma_max
         self.steering = np.linspace(-g_max, g_max, self.settings.n_steering)
-        # the turning-aware part drives forwards only: a car that may reverse gets the map distance
+        # the turning-aware part drives forwards only: a car that may reverse gets the larger of the
+        # map distance and the Reeds-Shepp length to the goal's pose (``_h``)
         self.cost_to_go = (CostToGo(self.problem, self.problem.goal, turning=not self.reverse)
                            if self.settings.heuristic == "map" else None)
 
@@ -95,6 +99,8 @@ class POLAMPAStar(Search):
             metres = np.hypot(states[:, 0] - self.problem.goal[0], states[:, 1] - self.problem.goal[1])
         else:
             metres = self.cost_to_go.metres(states)
+            if self.reverse:  # two lower bounds on the way: round the boxes, and with the car's turns
+                metres = np.maximum(metres, self.problem.reeds_shepp_lengths(states, self.problem.goal))
         return metres / self.settings.speed
 
     def _run(self) -> None:

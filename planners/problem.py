@@ -16,7 +16,7 @@ import numba
 import numpy as np
 
 import scenarios
-from polamp_env import config as env_config, core
+from polamp_env import config as env_config, core, reeds_shepp
 from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
 from scenarios.scene import NPCScript, Scene, Task
@@ -142,6 +142,17 @@ class Problem:
         return bool(arc_free(float(state[0]), float(state[1]), float(state[2]), float(curvature), float(length),
                              self.packed, self.params, np.zeros(3)))
 
+    def reeds_shepp_lengths(self, states: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """The Reeds-Shepp path length (m) from each state (rows of x, y, heading, ...) to ``pose``
+        for this car (its least turning radius; reversing allowed), ignoring obstacles: the env's
+        table of OMPL's lengths (``polamp_env.reeds_shepp``)."""
+        states = np.ascontiguousarray(np.atleast_2d(states), dtype=np.float64)
+        return reeds_shepp_lengths(states, np.asarray(pose, dtype=np.float64), self._reeds_shepp)
+
+    @functools.cached_property
+    def _reeds_shepp(self) -> core.Shaping:
+        return reeds_shepp.shaping("reeds_shepp", self.car.wheelbase, self.limits.gamma_max)
+
     @functools.cached_property
     def npc_speed(self) -> float:
         """The fastest any NPC's body centre moves (m/s) over the horizon: how far a car can
@@ -158,6 +169,14 @@ class Problem:
             self.traffic.states_at_step(int(steps.max()))
             return self.traffic.centers_until(int(steps.max()))[:, steps]
         return self.npc_centers[steps].transpose(1, 0, 2)
+
+
+@numba.njit(cache=True)
+def reeds_shepp_lengths(states, pose, shaping):
+    lengths = np.empty(states.shape[0])
+    for i in range(states.shape[0]):
+        lengths[i] = core.progress_distance(states[i], pose, shaping)
+    return lengths
 
 
 @numba.njit(cache=True)

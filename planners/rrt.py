@@ -13,11 +13,15 @@ than ``turn_margin`` times the least turning radius; a circle through a box is n
 A car that may reverse (a policy trained with reverse gear) leaves the node backwards when the
 sample lies behind it: the circle then leaves tangentially to the rear, the bearing taken from
 the rear, and the nearest metric counts the smaller of the turns to face the sample or to back
-towards it.
+towards it. With ``metric="reeds_shepp"`` the nearest states are instead those with the shortest
+Reeds-Shepp path (the car's least turning radius, reversing allowed) to the sample's pose, its
+heading included: a state facing away from a goal-cone sample is then far from it, where the
+turn-to-face metric counts backing towards it as near (see ``RRTSettings.metric``).
 Measured on open ground, the static-stage policy reaches such 10 m targets in 99-100 % of
 tries, against 16-82 % for a heading drawn near the bearing. With probability ``goal_bias``
 (0 by default, as in the paper) the sample lies in the goal's approach cone (behind the goal,
-facing it), which grows states from which the goal attempt can succeed.
+facing it; with reverse, as often ahead of it, facing away), which grows states from which the
+goal attempt can succeed.
 """
 
 from __future__ import annotations
@@ -30,7 +34,10 @@ import numpy as np
 from planners.problem import Problem
 from planners.result import PlanResult
 from planners.search import PolicyLike, Search, SearchSettings, is_non_negative, is_positive, is_whole, require
+from polamp_env.reeds_shepp import turning_radius
 from scenarios.kinematics import wrap_angle
+
+METRICS = ("turn", "reeds_shepp")  # RRTSettings.metric
 
 
 @dataclass
@@ -43,7 +50,11 @@ class RRTSettings(SearchSettings):
     # 20 tasks x 5 seeds): 86 % against 80 % with the goal cone (pi/4, pi/2) and a goal bias of 0.1
     goal_bias: float = 0.0        # share of samples drawn in the goal's approach cone
     max_bearing: float = math.pi / 3   # an extension turns at most this far towards the sample
-    heading_weight: float = 4.33  # m per rad of turning in the nearest metric (the least turning radius)
+    # the nearest-neighbour metric: "turn", the distance plus heading_weight x the turn to face the
+    # sample (or, with reverse, to back towards it); "reeds_shepp", the Reeds-Shepp path length from
+    # the state to the sample's pose (its heading too) at the car's least turning radius
+    metric: str = "turn"
+    heading_weight: float = 4.33  # m per rad of turning in the "turn" metric (the least turning radius)
     # the circle to a target must be this many times the least turning radius: steering
     # takes 2 s from straight to full lock, so the car cannot turn its tightest from rest
     turn_margin: float = 1.5
@@ -59,6 +70,7 @@ class RRTSettings(SearchSettings):
                 self.goal_bias)
         require(is_positive(self.max_bearing) and self.max_bearing <= math.pi, "max_bearing",
                 "an angle in (0, pi] radians", self.max_bearing)
+        require(self.metric in METRICS, "metric", " or ".join(map(repr, METRICS)), self.metric)
         require(is_non_negative(self.heading_weight), "heading_weight", "a number of metres per radian >= 0",
                 self.heading_weight)
         require(is_positive(self.turn_margin), "turn_margin", "a positive factor", self.turn_margin)
@@ -71,13 +83,15 @@ class POLAMPRRT(Search):
 
     def random_pose(self) -> np.ndarray:
         """A pose where the car fits: uniform over the map, or (with probability goal_bias)
-        5-25 m behind the goal within 30 deg of its axis, with the goal's heading."""
+        5-25 m behind the goal within 30 deg of its axis, with the goal's heading; for a car that
+        may reverse, as often ahead of the goal, whence it can back into it."""
         w, h = self.problem.size
         goal = self.problem.goal
         for _ in range(1000):
             if self.rng.uniform() < self.settings.goal_bias:
                 back, side = self.rng.uniform(5, 25), self.rng.uniform(-math.pi / 6, math.pi / 6)
-                direction = goal[2] + math.pi + side
+                ahead = self.reverse and self.rng.uniform() < 0.5
+                direction = goal[2] + (0.0 if ahead else math.pi) + side
                 pose = np.array([goal[0] + back * math.cos(direction), goal[1] + back * math.sin(direction),
                                  goal[2], 0, 0])
             else:
@@ -88,9 +102,12 @@ class POLAMPRRT(Search):
         raise RuntimeError("1000 random poses in a row put the car in an obstacle; is the map full?")
 
     def nearest(self, target: np.ndarray) -> np.ndarray:
-        """Up to N_nbs alive nodes closest to ``target``: distance plus the turn to face it."""
+        """Up to N_nbs alive nodes closest to ``target`` by the settings' ``metric``."""
         tree, s = self.tree, self.settings
         alive = np.flatnonzero(tree.alive[:tree.size])
+        if s.metric == "reeds_shepp":
+            lengths = self.problem.reeds_shepp_lengths(tree.states[alive], target)
+            return alive[np.argsort(lengths, kind="stable")[:s.n_neighbors]]
         delta = target[:2] - tree.states[alive, :2]
         distance = np.hypot(delta[:, 0], delta[:, 1])
         turn = np.abs(wrap_angle(np.arctan2(delta[:, 1], delta[:, 0]) - tree.states[alive, 2]))
@@ -100,7 +117,7 @@ class POLAMPRRT(Search):
 
     def _least_radius(self) -> float:
         car = self.problem.car
-        return car.wheelbase / math.tan(self.problem.limits.gamma_max) * self.settings.turn_margin
+        return turning_radius(car.wheelbase, self.problem.limits.gamma_max) * self.settings.turn_margin
 
     def motion(self, origin: np.ndarray, point: np.ndarray) -> tuple[float, float]:
         """The direction (rad) in which the car leaves ``origin`` towards ``point``: its heading,

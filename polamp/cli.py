@@ -159,6 +159,8 @@ def _plan(args: argparse.Namespace) -> int:
         settings["node_speed"] = args.node_speed
     if args.goal_bias is not None:
         settings["goal_bias"] = args.goal_bias
+    if args.metric is not None:
+        settings["metric"] = args.metric
     try:  # everything that can be refused is, before the (long) search
         checked = settings_for(args.planner, **settings)
         tolerance = getattr(checked, "tolerance", (0.5, math.pi / 18))
@@ -374,6 +376,9 @@ def main(argv: list[str] | None = None) -> int:
                            "a stop; the tree then holds moving nodes and stops (default: none)")
     plan.add_argument("--goal-bias", type=float, default=None,
                       help="rrt: the share of samples drawn in the goal's approach cone (default 0, the paper's)")
+    plan.add_argument("--metric", default=None,
+                      help="rrt: the nearest-node metric, turn (distance plus the turn to face the sample, the "
+                           "default) or reeds_shepp (the Reeds-Shepp path length to the sample's pose; for --reverse)")
     plan.add_argument("--seed", type=int, default=0)
     plan.add_argument("--checkpoint", type=Path, default=None,
                       help="SB3 .zip (default: the shipped moving-car policy, polamp_ppo_dynamic.zip; rl-rrt "

@@ -51,7 +51,7 @@ def test_a_bad_shared_setting_is_refused(net, problem, planner, name, value):
 
 @pytest.mark.parametrize("name, value", [
     ("n_neighbors", 0), ("n_neighbors", 1.5), ("extend_radius", -10), ("extend_radius", math.nan),
-    ("goal_bias", 1.5), ("max_bearing", 0.0), ("heading_weight", -1.0), ("turn_margin", 0.0)])
+    ("goal_bias", 1.5), ("max_bearing", 0.0), ("heading_weight", -1.0), ("turn_margin", 0.0), ("metric", "dubins")])
 def test_a_bad_rrt_setting_is_refused(net, problem, name, value):
     with pytest.raises(PlanningError, match=f"^{name} must be .*, got "):
         plan_rrt(problem, net, **{name: value, **QUICK})
@@ -209,6 +209,10 @@ def test_plan_refuses_a_bad_setting_before_loading_anything(tmp_path, capsys):
     assert "node_speed must be a speed in m/s >= 0, or None (any speed), got -0.5" in capsys.readouterr().err
     assert main(["plan", "--planner", "astar-cmp", "--node-speed", "0.5", "--out", str(tmp_path / "p")]) == 2
     assert "node_speed" in capsys.readouterr().err
+    assert main(["plan", "--metric", "dubins", "--out", str(tmp_path / "p")]) == 2
+    assert "metric must be 'turn' or 'reeds_shepp', got 'dubins'" in capsys.readouterr().err
+    assert main(["plan", "--planner", "astar", "--metric", "reeds_shepp", "--out", str(tmp_path / "p")]) == 2
+    assert "metric" in capsys.readouterr().err
 
 
 def test_a_start_beyond_the_car_limits_is_refused_not_clipped():

@@ -160,6 +160,71 @@ def test_rrt_nearest_counts_the_turn_to_back_towards_a_sample(open_problems, rev
     assert search.nearest(sample).tolist() == [0]  # both need no turn (the root backs), the root is nearer
 
 
+def test_rrt_reeds_shepp_metric_counts_the_sample_heading(open_problems, reverse_checkpoint):
+    from planners.rrt import POLAMPRRT, RRTSettings
+    from planners.rs_table import ReedsSheppLength
+    from planners.steer import Segment
+
+    reverse, _ = open_problems
+    search = POLAMPRRT(reverse, reverse_checkpoint, RRTSettings(max_samples=0, n_neighbors=1, metric="reeds_shepp"))
+    # beside the root (at 30, 20 facing +x), a node 8 m up the same line facing the other way
+    away = np.array([[30.0, 20.0, 0.0, 0.0, 0.0], [22.0, 20.0, np.pi, 0.0, 0.0]])
+    search.tree.add(0, Segment(away, np.zeros((1, 2)), 0, "reached"))
+    sample = np.array([20.0, 20.0, 0.0, 0.0, 0.0])  # facing +x, 10 m behind the root, 2 m ahead of the node
+    # the root backs 10 m straight into it; the node, 2 m off but facing the other way, must turn about
+    assert search.nearest(sample).tolist() == [0]
+    turn = POLAMPRRT(reverse, reverse_checkpoint, RRTSettings(max_samples=0, n_neighbors=1))
+    turn.tree.add(0, Segment(away, np.zeros((1, 2)), 0, "reached"))
+    assert turn.nearest(sample).tolist() == [1]  # the turn metric: the node is 2 m off and faces it
+    radius = reverse.car.wheelbase / np.tan(reverse.limits.gamma_max)
+    ompl_length = ReedsSheppLength(radius)
+    states = search.tree.states[:2]
+    got = reverse.reeds_shepp_lengths(states, sample)
+    want = [ompl_length(tuple(s[:3]), tuple(sample[:3])) for s in states]
+    np.testing.assert_allclose(got, want, rtol=0.02)
+    assert got[0] == pytest.approx(10.0, abs=0.05) and got[1] > 10.0
+
+
+def test_rrt_goal_cone_lies_on_both_sides_of_the_goal_for_a_car_that_may_reverse(reverse_checkpoint):
+    from planners.rrt import POLAMPRRT, RRTSettings
+    from scenarios.scene import Scene
+
+    scene = Scene("open", (100.0, 60.0))
+    start, goal = [20.0, 30.0, 0.0], [50.0, 30.0, 0.0]
+    for reverse, problem in ((True, Problem(scene, start, goal, **OPEN_REVERSE)), (False, Problem(scene, start, goal))):
+        search = POLAMPRRT(problem, reverse_checkpoint if reverse else None,
+                           RRTSettings(max_samples=0, goal_bias=1.0, seed=3))
+        samples = np.array([search.random_pose() for _ in range(400)])
+        offset = samples[:, :2] - np.array(goal[:2])
+        distance = np.hypot(offset[:, 0], offset[:, 1])
+        assert np.all(samples[:, 2] == 0.0) and np.all((distance >= 5 - 1e-9) & (distance <= 25 + 1e-9))
+        # within 30 degrees of the goal's axis, on either side of the goal
+        assert np.all(np.abs(offset[:, 1]) <= distance * np.sin(np.pi / 6) + 1e-9)
+        ahead = np.mean(offset[:, 0] > 0)
+        assert (0.4 < ahead < 0.6) if reverse else ahead == 0.0
+
+
+def test_astar_h_with_reverse_counts_the_turn_to_the_goal_heading(open_problems, reverse_checkpoint):
+    """On open ground the map distance ignores the heading once the car may reverse; h is then
+    the Reeds-Shepp length (OMPL's, at the car's least turning radius) wherever that is longer."""
+    from planners.astar import POLAMPAStar
+    from planners.rs_table import ReedsSheppLength
+
+    reverse, _ = open_problems
+    search = POLAMPAStar(reverse, reverse_checkpoint)
+    goal = reverse.goal  # (50, 20) facing +x
+    at_goal_facing_back = np.array([[50.0, 20.0, np.pi, 0.0, 0.0]])
+    beside = np.array([[50.0, 17.0, 0.0, 0.0, 0.0]])  # 3 m to the right, facing the goal's way: a sideways shift
+    behind = np.array([[30.0, 20.0, 0.0, 0.0, 0.0]])  # 20 m straight behind it, facing it
+    ompl_length = ReedsSheppLength(reverse.car.wheelbase / np.tan(reverse.limits.gamma_max))
+    speed = search.settings.speed
+    for state in (at_goal_facing_back, beside):
+        want = ompl_length(tuple(state[0, :3]), tuple(goal[:3])) / speed
+        assert want > 2.0 * search.cost_to_go.metres(state)[0] / speed + 1.0  # the turns dominate
+        assert search._h(state)[0] == pytest.approx(want, rel=0.02)
+    assert search._h(behind)[0] == pytest.approx(20.0 / speed, rel=0.05)  # straight on: both bounds agree
+
+
 def test_astar_drives_its_primitives_backwards_too_for_a_car_that_may_reverse(open_problems, reverse_checkpoint):
     from planners.astar import POLAMPAStar
 
