@@ -117,7 +117,7 @@ class Sweep:
 # how the reverse sweeps plan: the policy, its stop policy and the planners' settings
 REVERSE_PLANNING = dict(checkpoint="agents/checkpoints/polamp_ppo_reverse.zip",
                         stop_checkpoint="agents/checkpoints/polamp_ppo_lots.zip",
-                        settings='{"node_speed": 0.5, "goal_bias": 0.1, "metric": "reeds_shepp"}')
+                        settings='{"node_speed": 0.5, "goal_bias": 0.1, "metric": "reeds_shepp", "max_samples": 3000}')
 
 
 # the paper's sweeps, each with the flags its results file in benchmarks/results/ was (or is being) made with;
@@ -137,8 +137,10 @@ SWEEPS = (
     Sweep("dynamic_maps", ("rrtx-dubins",), repeats=10, counts=ALL_COUNTS),
     # not the paper's: the parking lot with stalls and Map1-3, with reverse gear: the shipped reverse policy
     # drives, the parking policy steers every extension again to a stop (node_speed), and an RRT sample in
-    # ten is drawn in the goal's approach cone. The rows of the reverse policy alone (lot-stalls 20 %) and
-    # of the parking policy alone are in results/archive/
+    # ten is drawn in the goal's approach cone; RRT's nearest metric is the Reeds-Shepp length, and N_max is
+    # 3,000 (the paper's 1,500 is for a car that drives forwards only: Map1 98 % with it). The rows of the
+    # reverse policy alone (lot-stalls 20 %), of the parking policy alone and at N_max 1,500 are in
+    # results/archive/
     Sweep("static_maps", ("rrt", "astar"), repeats=5, maps=("lot-stalls",), reverse=True, **REVERSE_PLANNING),
     Sweep("static_maps", ("rrt", "astar"), repeats=5, reverse=True, **REVERSE_PLANNING),
 )

@@ -87,7 +87,7 @@ def test_a_sweep_with_planner_settings_passes_them_and_refuses_rows_without(repr
     import planning
 
     (lots,) = [s for s in reproduce.SWEEPS if s.settings and s.maps == ("lot-stalls",)]
-    settings = '{"node_speed": 0.5, "goal_bias": 0.1, "metric": "reeds_shepp"}'
+    settings = '{"node_speed": 0.5, "goal_bias": 0.1, "metric": "reeds_shepp", "max_samples": 3000}'
     assert lots.flags()[-5:] == ["--stop-checkpoint", "agents/checkpoints/polamp_ppo_lots.zip", "--settings", settings,
                                  "--reverse"]
     assert f"--settings '{settings}'" in lots.command()  # as a shell takes it
@@ -98,8 +98,9 @@ def test_a_sweep_with_planner_settings_passes_them_and_refuses_rows_without(repr
            "stop_checkpoint": stop, "scene_sha": planning.scene_sha("lot-stalls")}
     path = tmp_path / "rows.jsonl"
     path.write_text(json.dumps(row) + "\n")
-    assert any("rows with settings {} (this sweep: {'node_speed': 0.5, 'goal_bias': 0.1, 'metric': 'reeds_shepp'})" in p
-               for p in reproduce.check(lots, path))
+    expected = ("rows with settings {} (this sweep: {'node_speed': 0.5, 'goal_bias': 0.1, 'metric': 'reeds_shepp', "
+                "'max_samples': 3000})")
+    assert any(expected in p for p in reproduce.check(lots, path))
     path.write_text(json.dumps({**row, "settings": json.loads(settings)}) + "\n")
     assert reproduce.check(lots, path) == []
     # rows made without the stop policy are another sweep's
