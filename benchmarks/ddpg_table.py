@@ -8,7 +8,10 @@ validation sets, beside the paper's success rates (99 / 32 / 28 / 22 %).
 
 Each agent is a run of ``polamp train --algo ddpg`` (``AGENTS``: its folder and command); its
 best checkpoint of its stage (``best-static.zip`` / ``best-dynamic.zip``, the best validation
-success at 0.3 m seen in training) is evaluated on the 240 validation tasks of its stage (12
+success at 0.3 m seen in training), shipped as weights only to ``agents/checkpoints/ddpg/<run>.zip``
+(``polamp ship``, with its record: a run folder does not outlive its machine, and the dynamic
+agents start from their static twin's shipped file), or else the run folder's own best, is
+evaluated on the 240 validation tasks of its stage (12
 fragments x 20; the dynamic ones with the one adversarial NPC) at the paper's training
 tolerance: 0.3 m and pi/18, or 0.3 m and any heading for the "w/o theta" agents (which also
 trained so). The results go to ``benchmarks/results/ddpg_table.json``, one entry per agent,
@@ -29,6 +32,7 @@ from pathlib import Path
 from report import BENCHMARKS_MD, ROOT, shown, write_section
 
 RESULTS = Path(__file__).resolve().parent / "results" / "ddpg_table.json"
+SHIPPED = ROOT / "agents" / "checkpoints" / "ddpg"  # the agents' shipped best checkpoints, <run>.zip
 SECTION = "ddpg_table"
 TOLERANCE = 0.3  # m: the paper's training tolerance, at which its agents' SR is given
 # steps per stage: with TrainSettings' DDPG defaults (128 envs, 16 gradient steps of 256 per vec
@@ -56,18 +60,28 @@ class Agent:
     def checkpoint(self) -> str:
         return f"best-{self.stage}.zip"
 
+    @property
+    def shipped(self) -> str:
+        """Where ``polamp ship`` puts its best checkpoint, relative to the repository."""
+        return f"{shown(SHIPPED)}/{self.run}.zip"
+
     def command(self) -> str:
         """The training command: the static agents through the curriculum's empty and static
-        stages, the dynamic ones from their static twin's best checkpoint (as POLAMP's dynamic
-        stage starts from its static one)."""
+        stages, the dynamic ones from their static twin's shipped best checkpoint (as POLAMP's
+        dynamic stage starts from its static one)."""
         flags = ["polamp train --algo ddpg", f"--run runs/{self.run}"]
         if self.dynamic:
             twin = next(a for a in AGENTS if not a.dynamic and a.orientation == self.orientation)
-            flags += ["--stages dynamic", f"--init-from runs/{twin.run}/best-static.zip"]
+            flags += ["--stages dynamic", f"--init-from {twin.shipped}"]
         else:
             flags += ["--stages empty,static"]
         flags += [f"--stage-budget {BUDGET}"] + ([] if self.orientation else ["--no-orientation"])
         return " ".join(flags)
+
+    def ship_command(self) -> str:
+        """Ship the run's best checkpoint where the table (and a dynamic twin) looks for it."""
+        return (f"polamp ship --run runs/{self.run} --stage {self.stage} --out ddpg/{self.run}.zip "
+                f"--command \"{self.command()}\"")
 
 
 AGENTS = (
@@ -91,11 +105,30 @@ def evaluate_agent(agent: Agent, checkpoint: Path) -> dict:
     extra = trained_env_config(model) or {}
     result = evaluate(sb3_policy(model), stage(agent.stage).validation,
                       {**extra, "max_steps": 300, "goal_tolerance": {"distance": TOLERANCE, "heading": heading}})
-    state_path = checkpoint.parent / "state.json"
-    best = json.loads(state_path.read_text()).get("best", {}).get(agent.stage, {}) if state_path.exists() else {}
     return {"checkpoint": shown(checkpoint), "tasks": result.tasks, "success_rate": result.success_rate,
             "collision_rate": result.collision_rate, "timeout_rate": result.timeout_rate,
-            "trained_steps": best.get("timesteps"), "evaluated": time.strftime("%Y-%m-%d")}
+            "trained_steps": trained_steps(agent, checkpoint), "evaluated": time.strftime("%Y-%m-%d")}
+
+
+def trained_steps(agent: Agent, checkpoint: Path) -> int | None:
+    """The steps behind ``checkpoint``: a shipped file's record (its lineage's, a continued run's
+    included), or its run's ``state.json``; None if neither says."""
+    record = checkpoint.with_suffix(".json")
+    if record.exists():
+        return json.loads(record.read_text()).get("lineage_timesteps")
+    state = checkpoint.parent / "state.json"
+    if not state.exists():
+        return None
+    return json.loads(state.read_text()).get("best", {}).get(agent.stage, {}).get("timesteps")
+
+
+def checkpoint_of(agent: Agent, runs: Path, shipped: Path) -> Path | None:
+    """The file the table evaluates: the agent's shipped best (committed, so anyone can evaluate
+    it again), or else the best of its run folder under ``runs``; None when neither exists."""
+    for path in (shipped / f"{agent.run}.zip", runs / agent.run / agent.checkpoint):
+        if path.exists():
+            return path
+    return None
 
 
 def read(path: Path) -> dict:
@@ -129,9 +162,10 @@ def missing(results: dict) -> list[Agent]:
 def section(results: dict, path: Path) -> str:
     """The BENCHMARKS.md section: the table, how it was measured, and the commands still to run."""
     todo = missing(results)
-    commands = "" if not todo else ("\nNot trained yet; the training commands (each resumable; the dynamic "
-                                    "agents start from their static twin's best checkpoint):\n\n```bash\n"
-                                    + "\n".join(a.command() for a in todo)
+    commands = "" if not todo else ("\nNot trained yet; the training commands (each resumable on its machine), "
+                                    "each followed by shipping its best checkpoint (the dynamic agents start "
+                                    "from their static twin's):\n\n```bash\n"
+                                    + "\n".join(f"{a.command()}\n{a.ship_command()}" for a in todo)
                                     + "\npython benchmarks/ddpg_table.py\n```\n")
     return (f"## The paper's DDPG agents (`python benchmarks/ddpg_table.py`)\n\n"
             f"SB3 DDPG trained on POLAMP's curriculum, task sets and tolerance schedule (`polamp train --algo ddpg`), "
@@ -142,6 +176,8 @@ def section(results: dict, path: Path) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=Path, default=ROOT / "runs", help="the folder holding the agents' run folders")
+    p.add_argument("--shipped", type=Path, default=SHIPPED,
+                   help="the folder of the agents' shipped best checkpoints, <run>.zip (evaluated first)")
     p.add_argument("--results", type=Path, default=RESULTS)
     p.add_argument("--out", type=Path, default=BENCHMARKS_MD, help="the markdown file for the section")
     p.add_argument("--report-only", action="store_true", help="only write the table from the results file")
@@ -149,12 +185,14 @@ def main(argv: list[str] | None = None) -> int:
     results = read(args.results)
     if not args.report_only:
         for agent in AGENTS:
-            checkpoint = args.runs / agent.run / agent.checkpoint
-            if not checkpoint.exists():
-                print(f"{agent.label}: no {shown(checkpoint)} yet (train it: {agent.command()})")
+            checkpoint = checkpoint_of(agent, args.runs, args.shipped)
+            if checkpoint is None:
+                print(f"{agent.label}: neither {shown(args.shipped / (agent.run + '.zip'))} nor "
+                      f"{shown(args.runs / agent.run / agent.checkpoint)} yet (train it: {agent.command()})")
                 continue
             results[agent.key] = evaluate_agent(agent, checkpoint)
-            print(f"{agent.label}: {100 * results[agent.key]['success_rate']:.1f} % (paper {agent.paper_sr:g} %)")
+            print(f"{agent.label}: {shown(checkpoint)}, {100 * results[agent.key]['success_rate']:.1f} % "
+                  f"(paper {agent.paper_sr:g} %)")
         args.results.parent.mkdir(parents=True, exist_ok=True)
         args.results.write_text(json.dumps(results, indent=2) + "\n")
     write_section(args.out, SECTION, section(results, args.results))

@@ -258,7 +258,10 @@ def test_the_table_sets_our_rows_beside_the_papers(ddpg_table, tmp_path):
     assert "--run runs/ddpg-static --stages empty,static" in section
     assert "runs/ddpg-static-notheta --stages" not in section
     assert ("polamp train --algo ddpg --run runs/ddpg-dynamic-notheta --stages dynamic --init-from "
-            "runs/ddpg-static-notheta/best-static.zip --stage-budget 5000000 --no-orientation") in section
+            "agents/checkpoints/ddpg/ddpg-static-notheta.zip --stage-budget 5000000 --no-orientation") in section
+    # each training command is followed by shipping its best where the table and the dynamic twin look
+    assert ("polamp ship --run runs/ddpg-static --stage static --out ddpg/ddpg-static.zip --command "
+            '"polamp train --algo ddpg --run runs/ddpg-static --stages empty,static --stage-budget 5000000"') in section
 
 
 def test_the_benchmark_evaluates_a_trained_agent_and_writes_the_table(ddpg_table, tmp_path):
@@ -267,12 +270,32 @@ def test_the_benchmark_evaluates_a_trained_agent_and_writes_the_table(ddpg_table
     (tmp_path / "runs" / "ddpg-static-notheta").mkdir(parents=True)
     scripted_ddpg().save(tmp_path / "runs" / "ddpg-static-notheta" / "best-static.zip")
     out, results = tmp_path / "BENCHMARKS.md", tmp_path / "ddpg_table.json"
-    assert ddpg_table.main(["--runs", str(tmp_path / "runs"), "--results", str(results), "--out", str(out)]) == 0
+    folders = ["--runs", str(tmp_path / "runs"), "--shipped", str(tmp_path / "shipped")]
+    assert ddpg_table.main([*folders, "--results", str(results), "--out", str(out)]) == 0
     entry = json.loads(results.read_text())["static-notheta"]
     assert entry["tasks"] == 240 and 0 <= entry["success_rate"] <= 1 and entry["trained_steps"] is None
+    assert entry["checkpoint"].endswith("runs/ddpg-static-notheta/best-static.zip")
     assert entry["success_rate"] + entry["collision_rate"] + entry["timeout_rate"] == pytest.approx(1.0)
     assert list(json.loads(results.read_text())) == ["static-notheta"]
     text = out.read_text()
     assert "<!-- ddpg_table:begin -->" in text and "| pi^st_w-theta | no | yes | - | 32 |" in text
     assert ddpg_table.main(["--report-only", "--results", str(results), "--out", str(out)]) == 0
     assert out.read_text() == text
+
+
+def test_the_benchmark_evaluates_a_shipped_agent_before_its_run_folder(ddpg_table, tmp_path):
+    """A shipped best (weights only, with its record) is what the table evaluates, and its record's
+    lineage steps are the trained steps; the run folder's best beside it is not used."""
+    from agents.policy import write_weights_only
+
+    (tmp_path / "runs" / "ddpg-static").mkdir(parents=True)
+    scripted_ddpg().save(tmp_path / "runs" / "ddpg-static" / "best-static.zip")
+    shipped = tmp_path / "shipped" / "ddpg-static.zip"
+    write_weights_only(tmp_path / "runs" / "ddpg-static" / "best-static.zip", shipped)
+    shipped.with_suffix(".json").write_text(json.dumps({"timesteps": 1000, "init_steps": 500,
+                                                        "lineage_timesteps": 1500}))
+    results = tmp_path / "ddpg_table.json"
+    assert ddpg_table.main(["--runs", str(tmp_path / "runs"), "--shipped", str(tmp_path / "shipped"),
+                            "--results", str(results), "--out", str(tmp_path / "BENCHMARKS.md")]) == 0
+    entry = json.loads(results.read_text())["static-theta"]
+    assert entry["checkpoint"] == str(shipped) and entry["trained_steps"] == 1500 and entry["tasks"] == 240
