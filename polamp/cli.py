@@ -123,7 +123,11 @@ def _ship(args: argparse.Namespace) -> int:
     from agents.ship import ship
 
     out = SHIPPED if args.out is None else CHECKPOINTS / args.out
-    record = ship(args.run, args.stage, command=args.command, out=out, latest=args.latest)
+    try:
+        record = ship(args.run, args.stage, command=args.command, out=out, latest=args.latest, replace=args.replace)
+    except (FileNotFoundError, FileExistsError) as exc:
+        print(f"polamp ship: {exc}", file=sys.stderr)
+        return 2
     print(json.dumps(record["validation_of_this_file"], indent=2))
     return 0
 
@@ -344,6 +348,8 @@ def main(argv: list[str] | None = None) -> int:
     ship.add_argument("--out", default=None, help="file name under agents/checkpoints (default: polamp_ppo.zip)")
     ship.add_argument("--latest", action="store_true",
                       help="copy the run's latest.zip, not its best: a campaign's resume point for the next machine")
+    ship.add_argument("--replace", action="store_true",
+                      help="ship a best over a better shipped one of the same stage (refused otherwise)")
     ship.set_defaults(handler=_ship)
     plan = sub.add_parser("plan",
                           help="plan with POLAMP on a map with moving cars; write plan.png, plan.json, plan.mp4")

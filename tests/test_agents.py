@@ -3,6 +3,7 @@ a short PPO run on the batched env improves the return."""
 
 
 import hashlib
+import json
 
 import gymnasium as gym
 import numpy as np
@@ -13,6 +14,7 @@ import polamp_env.config as env_config
 from agents.evaluate import evaluate, sb3_policy
 from agents.policy import CheckpointError, load_policy
 from agents.train import TrainSettings, empty_tasks, train
+from polamp.cli import main
 from scenarios.scene import Scene, Task
 
 
@@ -233,6 +235,33 @@ def test_a_run_continued_from_a_copied_latest_counts_its_lineage_steps(tmp_path)
     (tmp_path / "bare").mkdir()
     load_policy(tmp_path / "copies" / "b.zip").save(tmp_path / "bare" / "c.zip")
     assert checkpoint_steps(tmp_path / "bare" / "c.zip") is None
+
+
+def test_a_best_is_not_shipped_over_a_better_one_of_its_stage(tmp_path, capsys):
+    """A continued run's best may fall below its lineage's: shipping it over the better shipped
+    file is refused (naming both rates), unless replace; a resume point (latest) always ships."""
+    from agents.ship import ship
+
+    tiny = dict(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512, stages=("empty",),
+                n_empty_tasks=200)
+    train(tmp_path / "run", TrainSettings(**tiny), log=lambda *a: None)
+    out = tmp_path / "shipped" / "agent.zip"
+    record = ship(tmp_path / "run", "empty", command="first", out=out)
+    assert record["stage"] == "empty"
+    better = {**record, "best": {**record["best"], "success_paper_tolerance": 2.0}}  # above any run's
+    out.with_suffix(".json").write_text(json.dumps(better))
+    with pytest.raises(FileExistsError, match=r"better empty checkpoint \(200.0% .*made by 'first'"):
+        ship(tmp_path / "run", "empty", command="second", out=out)
+    assert json.loads(out.with_suffix(".json").read_text())["made_by"] == "first"  # left as it was
+    assert main(["ship", "--run", str(tmp_path / "run"), "--stage", "empty", "--command", "second",
+                 "--out", str(out)]) == 2
+    assert "--replace" in capsys.readouterr().err
+    assert ship(tmp_path / "run", "empty", command="latest", out=out, latest=True)["made_by"] == "latest"
+    out.with_suffix(".json").write_text(json.dumps(better))
+    assert ship(tmp_path / "run", "empty", command="second", out=out, replace=True)["made_by"] == "second"
+    # another stage's record is not compared
+    out.with_suffix(".json").write_text(json.dumps({**better, "stage": "static"}))
+    assert ship(tmp_path / "run", "empty", command="third", out=out)["made_by"] == "third"
 
 
 def test_shipped_dynamic_checkpoint_records_its_lidar_and_waits_for_cars():
