@@ -61,9 +61,14 @@ class Agent:
         return f"best-{self.stage}.zip"
 
     @property
+    def shipped_name(self) -> str:
+        """Its shipped best's file name, under ``SHIPPED``."""
+        return f"{self.run}.zip"
+
+    @property
     def shipped(self) -> str:
         """Where ``polamp ship`` puts its best checkpoint, relative to the repository."""
-        return f"{shown(SHIPPED)}/{self.run}.zip"
+        return f"{shown(SHIPPED)}/{self.shipped_name}"
 
     def command(self) -> str:
         """The training command: the static agents through the curriculum's empty and static
@@ -80,7 +85,7 @@ class Agent:
 
     def ship_command(self) -> str:
         """Ship the run's best checkpoint where the table (and a dynamic twin) looks for it."""
-        return (f"polamp ship --run runs/{self.run} --stage {self.stage} --out ddpg/{self.run}.zip "
+        return (f"polamp ship --run runs/{self.run} --stage {self.stage} --out {SHIPPED.name}/{self.shipped_name} "
                 f"--command \"{self.command()}\"")
 
 
@@ -125,7 +130,7 @@ def trained_steps(agent: Agent, checkpoint: Path) -> int | None:
 def checkpoint_of(agent: Agent, runs: Path, shipped: Path) -> Path | None:
     """The file the table evaluates: the agent's shipped best (committed, so anyone can evaluate
     it again), or else the best of its run folder under ``runs``; None when neither exists."""
-    for path in (shipped / f"{agent.run}.zip", runs / agent.run / agent.checkpoint):
+    for path in (shipped / agent.shipped_name, runs / agent.run / agent.checkpoint):
         if path.exists():
             return path
     return None
@@ -187,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
         for agent in AGENTS:
             checkpoint = checkpoint_of(agent, args.runs, args.shipped)
             if checkpoint is None:
-                print(f"{agent.label}: neither {shown(args.shipped / (agent.run + '.zip'))} nor "
+                print(f"{agent.label}: neither {shown(args.shipped / agent.shipped_name)} nor "
                       f"{shown(args.runs / agent.run / agent.checkpoint)} yet (train it: {agent.command()})")
                 continue
             results[agent.key] = evaluate_agent(agent, checkpoint)
