@@ -216,7 +216,8 @@ def static_figure(results: Results, target: Path | IO[bytes]) -> None:
             ax.set_yscale("log")
     axes[0].set_ylim(0, 105)
     handles, names = axes[0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="lower center", ncol=min(len(names), 8), fontsize=8)
+    if handles:  # none from a folder without results
+        fig.legend(handles, names, loc="lower center", ncol=min(len(names), 8), fontsize=8)
     fig.tight_layout(rect=(0, 0.1, 1, 1))
     _savefig(fig, target)
     plt.close(fig)
@@ -252,7 +253,8 @@ def dynamic_figure(results: Results, target: Path | IO[bytes]) -> None:
     for ax in axes[-1]:
         ax.set_xlabel("moving cars")
     handles, names = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="lower center", ncol=min(len(names), 6), fontsize=8)
+    if handles:  # none from a folder without results
+        fig.legend(handles, names, loc="lower center", ncol=min(len(names), 6), fontsize=8)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     _savefig(fig, target)
     plt.close(fig)

@@ -11,7 +11,10 @@ paper's layout), its dynamic figure and that figure's table from the results fil
 The sweeps are ``static_maps.py`` and ``dynamic_maps.py``, each run with the flags its committed
 results file in benchmarks/results/ was made with (``SWEEPS``), so a rerun resumes those files; a file
 whose rows were made otherwise (another checkpoint, time limit, settings or more seeds) is refused
-before anything is planned. The report is a BENCHMARKS.md section (``reproduction``) and two PNGs under
+before anything is planned. RL-RRT's sweeps steer with a DDPG agent that ``polamp train --algo ddpg``
+trains (``RL_RRT_POLICY``): until it is shipped they wait, and the report lists them as not run.
+
+The report is a BENCHMARKS.md section (``reproduction``) and two PNGs under
 docs/planning/ (``paper_static.png``, ``paper_dynamic.png``); ``--out DIR`` puts all three in DIR
 instead. Its formulas are benchmarks/paper.py's, which notebooks/reproduction.ipynb uses too.
 
@@ -120,6 +123,11 @@ REVERSE_PLANNING = dict(checkpoint="agents/checkpoints/polamp_ppo_reverse.zip",
                         settings='{"node_speed": 0.5, "goal_bias": 0.1, "metric": "reeds_shepp", "max_samples": 3000}')
 
 
+# RL-RRT steers with the paper's pi^dyn_w-theta: the DDPG agent trained among moving cars with the goal's heading
+# ("due to the poor performance of pi^dyn_w-theta the RL-RRT algorithm did not show good results"). Its sweeps
+# wait until that agent is shipped (docs/training/ddpg.md trains it)
+RL_RRT_POLICY = next(a for a in ddpg_table.AGENTS if a.dynamic and a.orientation).shipped
+
 # the paper's sweeps, each with the flags its results file in benchmarks/results/ was (or is being) made with;
 # the baselines not yet run get their script's defaults (60 s, 5 seeds static, 10 among moving cars)
 SWEEPS = (
@@ -135,6 +143,9 @@ SWEEPS = (
     Sweep("dynamic_maps", ("astar-cmp",), counts=ALL_COUNTS, time_limit=20),
     Sweep("dynamic_maps", ("rrt-dwa",), repeats=10, counts=ALL_COUNTS),
     Sweep("dynamic_maps", ("rrtx-dubins",), repeats=10, counts=ALL_COUNTS),
+    # the paper's N_max of 1,500 for RL-RRT, as for POLAMP-RRT (RRTSettings' default)
+    Sweep("static_maps", ("rl-rrt",), repeats=5, checkpoint=RL_RRT_POLICY),
+    Sweep("dynamic_maps", ("rl-rrt",), repeats=10, counts=ALL_COUNTS, checkpoint=RL_RRT_POLICY),
     # not the paper's: the parking lot with stalls and Map1-3, with reverse gear: the shipped reverse policy
     # drives, the parking policy steers every extension again to a stop (node_speed), and an RRT sample in
     # ten is drawn in the goal's approach cone; RRT's nearest metric is the Reeds-Shepp length, and N_max is
@@ -148,6 +159,11 @@ SMOKE = (
     Sweep("static_maps", ("rrt", "astar-cmp"), repeats=1, tasks=1, time_limit=5),
     Sweep("dynamic_maps", ("rrt", "astar-cmp"), repeats=1, tasks=1, counts="0,20", time_limit=5),
 )
+
+
+def unshipped(sweep: Sweep) -> list[str]:
+    """The policy files ``sweep`` plans with that are not there yet (an agent still training)."""
+    return [f for f in (sweep.checkpoint, sweep.stop_checkpoint) if f is not None and not (ROOT / f).exists()]
 
 
 def check(sweep: Sweep, path: Path) -> list[str]:
@@ -210,14 +226,15 @@ def section(results: paper.Results, sweeps: tuple[Sweep, ...], figures: tuple[Pa
     missing = [s for s in sweeps if not (results.folder / f"{s.name}.jsonl").exists()]
     files = "\n".join(f"- `{line}`" for line in paper.describe_files(results)) or "- (none)"
     todo = "" if not missing else "\n\nNot run yet (no results file): " + "; ".join(
-        f"`{s.command()}`" for s in missing) + "."
+        f"`{s.command()}`" + (f" (its policy is not shipped yet: {', '.join(unshipped(s))})" if unshipped(s) else "")
+        for s in missing) + "."
     return (
         f"## The paper's results, reproduced (`{command}`)\n\n"
         f"From the results files in `{shown(results.folder)}` alone, on {time.strftime('%Y-%m-%d')} "
         f"(`benchmarks/reproduce.py --report-only` regenerates this section; the formulas are "
         f"`benchmarks/paper.py`'s). "
-        f"RL-RRT (`rl-rrt`: POLAMP-RRT's search with a DDPG steer) needs trained DDPG agents; without its sweep its "
-        f"rows of the static table show the paper's numbers only.\n\n"
+        f"RL-RRT (`rl-rrt`: POLAMP-RRT's search with a DDPG steer) steers with the paper's pi^dyn_w-theta, "
+        f"`{RL_RRT_POLICY}`; without its sweeps its rows of the static table show the paper's numbers only.\n\n"
         f"### The static maps (the paper's table, in its layout)\n\n"
         f"Each cell is ours / the paper's. SR is in % of the queries (absolute, as in the paper, whose POLAMP-RRT "
         f"solved 100 %); TTR, samples (both averaged over the successes) and time (the mean runtime of all queries) "
@@ -277,6 +294,9 @@ def main(argv: list[str] | None = None) -> int:
         if unknown or not names:
             p.error(f"--sweeps: unknown {', '.join(unknown) or '(none given)'}; choose from {', '.join(known)}")
         sweeps = tuple(s for s in sweeps if s.name in names)
+        waiting = [f"{s.name} needs {', '.join(unshipped(s))}" for s in sweeps if unshipped(s)]
+        if waiting and not args.report_only:
+            p.error(f"--sweeps: {'; '.join(waiting)}, not shipped yet (docs/training/ddpg.md trains the DDPG agents)")
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         p.error(f"--out {args.out} exists and is not a folder")
     out = args.out
@@ -292,14 +312,20 @@ def main(argv: list[str] | None = None) -> int:
     markdown, figures = (BENCHMARKS_MD, FIGURES) if out is None else (out / "BENCHMARKS.md", out)
     command = "python benchmarks/reproduce.py" + (" --smoke" if args.smoke else "")
     if not args.report_only:
-        needs = sorted({q for s in sweeps for q in s.planners if q in NEEDS_OMPL})
+        # all sweeps: the ones whose policy is still training wait (the report lists them as not run)
+        for s in sweeps:
+            if unshipped(s):
+                print(f"reproduce: {s.name} waits: {', '.join(unshipped(s))} is not shipped yet "
+                      "(docs/training/ddpg.md trains it)", flush=True)
+        planned = tuple(s for s in sweeps if not unshipped(s))
+        needs = sorted({q for s in planned for q in s.planners if q in NEEDS_OMPL})
         if needs and importlib.util.find_spec("ompl") is None:
             p.error(f"{', '.join(needs)} need OMPL: pip install \"polamp[ompl]\" (or leave their sweeps out with "
                     "--sweeps)")
         if args.backend == "ray" and importlib.util.find_spec("ray") is None:
             p.error('--backend ray needs Ray, which is not installed: pip install "polamp[ray]"')
         try:
-            problems = {s: check(s, results / f"{s.name}.jsonl") for s in sweeps}
+            problems = {s: check(s, results / f"{s.name}.jsonl") for s in planned}
         except ResultsError as exc:
             p.error(str(exc))
         bad = [f"{results / s.name}.jsonl holds {'; '.join(why)}" for s, why in problems.items() if why]
@@ -308,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
                     + " | ".join(bad))
         # the smoke's own sweep sections and figures stay in its scratch folder
         backend = ["--backend", args.backend, *(["--ray-address", args.ray_address] if args.ray_address else [])]
-        run_sweeps(sweeps, results, *((results / "sweeps.md", results) if args.smoke else
+        run_sweeps(planned, results, *((results / "sweeps.md", results) if args.smoke else
                                       (None, None) if out is None else (markdown, figures)), backend=backend)
     try:
         written = report(results, markdown, figures, sweeps, command)

@@ -141,3 +141,28 @@ def test_the_papers_tables_take_the_papers_rows_only_and_one_series_per_setting(
     results = paper.load(tmp_path)
     assert [p.name for p in results.files["static_maps"]] == ["static_maps-rrt-dwa.jsonl"]
     assert list(results.static) == ["RRT-DWA"] and len(results.static["RRT-DWA"]) == 2
+
+
+def test_rl_rrt_sweeps_steer_with_the_shipped_dynamic_agent_with_the_goal_heading(reproduce):
+    """The paper's RL-RRT steered with pi^dyn_w-theta; both its sweeps name that agent's shipped file."""
+    rl = [s for s in reproduce.SWEEPS if s.planners == ("rl-rrt",)]
+    assert sorted(s.kind for s in rl) == ["dynamic_maps", "static_maps"]
+    assert {s.checkpoint for s in rl} == {"agents/checkpoints/ddpg/ddpg-dynamic.zip"}
+    assert all(s.repeats for s in rl) and all(s.time_limit == 60 for s in rl)
+
+
+def test_a_sweep_whose_policy_is_not_shipped_waits_and_is_listed_as_not_run(reproduce, tmp_path, monkeypatch, capsys):
+    waiting = reproduce.Sweep("static_maps", ("rl-rrt",), repeats=1, tasks=1, checkpoint="agents/checkpoints/none.zip")
+    assert reproduce.unshipped(waiting) == ["agents/checkpoints/none.zip"]
+    assert reproduce.unshipped(reproduce.SMOKE[0]) == []
+    monkeypatch.setattr(reproduce, "SWEEPS", (waiting,))
+    # named on its own it is refused; with all sweeps it waits and the rest run (here: none)
+    with pytest.raises(SystemExit) as exc:
+        reproduce.main(["--sweeps", waiting.name, "--results", str(tmp_path), "--out", str(tmp_path)])
+    assert exc.value.code == 2 and "static_maps-rl-rrt needs agents/checkpoints/none.zip" in capsys.readouterr().err
+    assert reproduce.main(["--results", str(tmp_path), "--out", str(tmp_path)]) == 0
+    assert "static_maps-rl-rrt waits: agents/checkpoints/none.zip is not shipped yet" in capsys.readouterr().out
+    assert not list(tmp_path.glob("*.jsonl"))
+    text = (tmp_path / "BENCHMARKS.md").read_text()
+    assert "Not run yet (no results file): `python benchmarks/static_maps.py --planners rl-rrt" in text
+    assert "(its policy is not shipped yet: agents/checkpoints/none.zip)" in text
