@@ -14,6 +14,8 @@ target, and the weights carry over to the next stage.
 A run lives in one folder: ``latest.zip`` (model and optimiser), ``best-<stage>.zip`` (the
 best validation success at the paper's tolerance so far), ``state.json`` (stage, tolerance,
 history), TensorBoard logs under ``tb/``. Running the same command again continues from there.
+SIGTERM or Ctrl-C saves the run where it is (``StopRequest``) and returns; the rerun finishes that
+interval, so validations stay at the same steps.
 
 The algorithm is a setting (``TrainSettings.algo``): PPO (POLAMP's) or SB3's DDPG (the paper's
 RL-RRT baseline, trained on the same stages, task sets and tolerance schedule). A DDPG run also
@@ -28,6 +30,8 @@ import functools
 import hashlib
 import json
 import math
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -469,19 +473,51 @@ def grow_into(model: BaseAlgorithm, source: BaseAlgorithm) -> None:
     model.policy.load_state_dict(ours)
 
 
-class _Progress(BaseCallback):
-    """A tqdm bar over the timesteps of one learn() call."""
+class StopRequest:
+    """While training: SIGTERM (a scheduler, ``kill``) or SIGINT (Ctrl-C, Jupyter's interrupt) asks the
+    run to stop after its current step and save itself, so that no work since the last validation is
+    lost; a second signal stops at once (KeyboardInterrupt). Handlers only where signals can be
+    caught: the main thread."""
 
-    def __init__(self, total: int, desc: str) -> None:
+    SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+    def __init__(self, log=print) -> None:
+        self.requested, self.log, self.previous = False, log, {}
+
+    def __enter__(self) -> StopRequest:
+        if threading.current_thread() is threading.main_thread():
+            self.previous = {sig: signal.signal(sig, self._handle) for sig in self.SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        self.log(f"{signal.Signals(signum).name}: saving the run after this step (send it again to stop at once)")
+
+
+class _Progress(BaseCallback):
+    """A tqdm bar over the timesteps of one learn() call, which ends it early on a ``StopRequest``.
+    ``learned``: the model's steps when its unfinished rollout began, the steps it has learned from
+    (SB3 drops the rollout a callback stops, a PPO rollout or a DDPG step, before learning from it)."""
+
+    def __init__(self, total: int, desc: str, stop: StopRequest | None = None) -> None:
         super().__init__()
-        self.total, self.desc, self.bar = total, desc, None
+        self.total, self.desc, self.bar, self.stop, self.learned = total, desc, None, stop, None
 
     def _on_training_start(self) -> None:
         self.bar = tqdm(total=self.total, desc=self.desc, unit="step", unit_scale=True, leave=False)
 
+    def _on_rollout_start(self) -> None:
+        self.learned = self.model.num_timesteps
+
     def _on_step(self) -> bool:
         self.bar.update(self.training_env.num_envs)
-        return True
+        return self.stop is None or not self.stop.requested
 
     def _on_training_end(self) -> None:
         self.bar.close()
@@ -559,14 +595,15 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
-    state_path, model_path = run / "state.json", run / "latest.zip"
+    state_path = run / "state.json"
     names = list(settings.stages) if settings.curriculum else [settings.stages[-1]]
     policy_env(names, settings)  # an unknown stage, or stages of different cars, fail now, not hours into the run
     start_index(TOLERANCES, settings.start_tolerance)
     if state_path.exists():
         state = json.loads(state_path.read_text())
         log(f"resuming {run} at stage {names[state['stage']] if state['stage'] < len(names) else 'done'}, "
-            f"{state['timesteps']:,} steps")
+            f"{state['timesteps']:,} steps"
+            + (f", {state['interval_steps']:,} into an interval" if state.get("interval_steps") else ""))
     else:
         state = {"stage": 0, "tolerance": 0, "timesteps": 0, "stage_start": 0, "wall": 0.0, "history": [],
                  "stages": [], "settings": {k: v for k, v in vars(settings).items()}}
@@ -590,7 +627,7 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
         state["tolerance"] = first
     if run_init_steps(state):
         log(f"{run} continues a checkpoint trained {state['init_steps']:,} steps before it")
-    model, cloning = None, None
+    cloning = None
     if settings.bc_demos is not None:
         sha = file_sha256(settings.bc_demos)
         if state.setdefault("bc_demos_sha256", sha) != sha:
@@ -598,6 +635,16 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
                              "(its sha256 differs). Start a new run folder to change it.")
         cloning = BCRegulariser(*load_demos(settings.bc_demos), settings.bc_steps, settings.batch_size,
                                 seed=settings.seed)
+    with StopRequest(log) as stop:
+        return _curriculum(run, state, names, tolerances, first, settings, cloning, stop, log)
+
+
+def _curriculum(run: Path, state: dict, names: list, tolerances: list, first: int, settings: TrainSettings,
+                cloning, stop: StopRequest, log) -> dict:
+    """The stages from where ``state`` stands: learn, validate, step the tolerance, save, every
+    ``eval_every`` steps; a ``StopRequest`` saves the run mid-interval and returns."""
+    model_path = run / "latest.zip"
+    model = None
     while state["stage"] < len(names):
         current = stage(names[state["stage"]], settings.n_empty_tasks, settings.goal_bearing)
         tolerance = tolerances[state["tolerance"]]
@@ -627,17 +674,25 @@ def train(run_dir: str | Path, settings: TrainSettings | None = None, log=print)
             for p in frozen:
                 p.requires_grad_(False)
             warmup = settings.critic_warmup - state["timesteps"]
-            model.learn(warmup, reset_num_timesteps=False, tb_log_name=settings.algo,
-                        callback=_Progress(warmup, f"{current.name} critic warm-up"))
+            progress = _Progress(warmup, f"{current.name} critic warm-up", stop)
+            model.learn(warmup, reset_num_timesteps=False, tb_log_name=settings.algo, callback=progress)
             for p in frozen:
                 p.requires_grad_(True)
+            if stop.requested:
+                return _stopped(model, progress.learned, state, run, started, 0, log)
             state.setdefault("critic_warmup", int(model.num_timesteps))
-        callbacks = [_Progress(settings.eval_every, f"{current.name} tol {tolerance[0]:g} m")]
+        # an interval a stop cut short is finished first, so that validations keep their steps
+        before, interval = model.num_timesteps, settings.eval_every - state.get("interval_steps", 0)
+        progress = _Progress(interval, f"{current.name} tol {tolerance[0]:g} m", stop)
+        callbacks = [progress]
         if cloning is not None:
             cloning.learning_rate = rate
             callbacks.append(cloning)
-        model.learn(settings.eval_every, reset_num_timesteps=False, tb_log_name=settings.algo,
+        model.learn(interval, reset_num_timesteps=False, tb_log_name=settings.algo,
                     callback=CallbackList(callbacks))
+        if stop.requested:
+            return _stopped(model, progress.learned, state, run, started, progress.learned - before, log)
+        state["interval_steps"] = 0
         state["timesteps"] = int(model.num_timesteps)
         result = validate(model, current, settings, tolerance)
         at_last_step = state["tolerance"] == len(tolerances) - 1
@@ -736,6 +791,19 @@ def start_index(tolerances, distance: float | None) -> int:
 def _mean(buffer, key: str):
     values = [float(e[key]) for e in buffer if key in e]
     return float(np.mean(values)) if values else None
+
+
+def _stopped(model: BaseAlgorithm, learned: int, state: dict, run: Path, started: float, steps: int, log) -> dict:
+    """Save a run a ``StopRequest`` cut short at ``learned`` steps (the ones it learned from: the
+    dropped rollout's are not counted), ``steps`` of them in this validation interval; its state."""
+    model.num_timesteps = int(learned)
+    state["interval_steps"] = state.get("interval_steps", 0) + int(steps)
+    state["timesteps"] = int(learned)
+    state["wall"] += time.time() - started
+    _save(model, state, run)
+    log(f"stopped and saved at {state['timesteps']:,} steps, {state['interval_steps']:,} into the interval "
+        f"before the next validation: run the same command again to continue")
+    return state
 
 
 def _save(model: BaseAlgorithm, state: dict, run: Path) -> None:

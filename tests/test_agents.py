@@ -277,3 +277,57 @@ def test_shipped_dynamic_checkpoint_records_its_lidar_and_waits_for_cars():
     model = load_policy(DYNAMIC, *env_config.spaces(env_config.resolve(env_config.default_config(), predict)))
     result = evaluate(sb3_policy(model), [f"fragment{k}-dyn-val" for k in range(3)], predict)
     assert result.success_rate >= 0.55, result  # measured: 66.7 %
+
+
+def test_a_stop_request_catches_one_signal_and_a_second_stops_at_once():
+    import os
+    import signal
+
+    from agents.train import StopRequest
+
+    before = signal.getsignal(signal.SIGTERM)
+    lines = []
+    with StopRequest(log=lines.append) as stop:
+        assert not stop.requested
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert stop.requested and lines == ["SIGTERM: saving the run after this step (send it again to stop at once)"]
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+    assert signal.getsignal(signal.SIGTERM) is before  # the caller's handlers come back
+
+
+@pytest.mark.parametrize("algo", ["ppo", "ddpg"])
+def test_sigterm_mid_interval_saves_the_run_and_the_rerun_validates_at_the_same_steps(tmp_path, algo):
+    """A campaign stopped between validations (a session's end, a scheduler) keeps what it learned:
+    the process saves and exits 0, and the rerun finishes the interval, so its first validation
+    comes at ``eval_every`` steps as without the stop."""
+    import signal
+    import subprocess
+    import sys
+
+    from agents.train import checkpoint_steps
+
+    # PPO rollouts of 8 x 64 = 512 steps, DDPG steps of 8; an interval of 40 PPO rollouts
+    tiny = dict(algo=algo, n_envs=8, n_steps=64, batch_size=64 if algo == "ddpg" else 512, eval_every=20_480,
+                stage_budget=20_480, stages=("empty",), n_empty_tasks=200, learning_starts=256, gradient_steps=1)
+    code = (f"from agents.train import TrainSettings, train; "
+            f"train({str(tmp_path / 'run')!r}, TrainSettings(**{tiny!r}), log=lambda *a: print(*a, flush=True))")
+    child = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    seen = ""
+    while "step/s" not in seen:  # the progress bar is drawn: it learns
+        out = child.stderr.read(64)
+        assert out, f"the training process ended before learning: {seen[-2000:]}"
+        seen += out
+    child.send_signal(signal.SIGTERM)
+    _, err = child.communicate(timeout=120)
+    assert child.returncode == 0, (seen + err)[-2000:]
+    state = json.loads((tmp_path / "run" / "state.json").read_text())
+    step = 512 if algo == "ppo" else 8  # what it learned from: whole rollouts (PPO) or steps (DDPG)
+    assert not state["history"] and 0 < state["timesteps"] < 20_480 and state["timesteps"] % step == 0
+    assert state["interval_steps"] == state["timesteps"] == checkpoint_steps(tmp_path / "run" / "latest.zip")
+    assert load_policy(tmp_path / "run" / "latest.zip").num_timesteps == state["timesteps"]
+    assert (tmp_path / "run" / "replay.pkl").exists() == (algo == "ddpg")
+
+    final = train(tmp_path / "run", TrainSettings(**tiny), log=lambda *a: None)
+    assert [h["timesteps"] for h in final["history"]] == [20_480] and final["interval_steps"] == 0
+    assert final["resumes"][0]["timesteps"] == state["timesteps"]
