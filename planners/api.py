@@ -131,15 +131,16 @@ def steers_with_policy(planner: str) -> bool:
 
 def check_policy(planner: str, policy: PolicyNet | None) -> None:
     """Refuse, before a problem is built, what the named planner would refuse of ``policy``: None
-    where it has no default policy (RL-RRT: none is shipped), or a policy of another algorithm."""
+    where it has no default policy (RL-RRT: none ships with the package), or a policy of another algorithm."""
     search = PLANNERS[planner][0]
     wanted = getattr(search, "policy_algo", None)
     if wanted is None or not uses_policy(planner):
         return
     if policy is None:
         if wanted != "ppo":
-            raise PlanningError(f"{planner} steers with a {wanted.upper()} policy and none is shipped: give a "
-                                f"checkpoint (--checkpoint X.zip), trained with polamp train --algo {wanted}")
+            raise PlanningError(f"{planner} steers with a {wanted.upper()} policy and none ships with the package: "
+                                f"give a checkpoint (--checkpoint X.zip): one of the repository's "
+                                f"agents/checkpoints/{wanted}/, or one trained with polamp train --algo {wanted}")
         return
     check_algo(search.name, wanted, policy)
 

@@ -11,7 +11,8 @@ search and settings (``RRTSettings``) with an SB3 DDPG actor in RL-Steer's compi
 only the steer differs between the two planners.
 
 It takes only a DDPG policy (a checkpoint of ``polamp train --algo ddpg``, a DDPG model or its
-PolicyNet); none is shipped, so it has no default, and a PPO policy is refused (plan that with
+PolicyNet); none ships with the package (the repository's ``agents/checkpoints/ddpg/`` holds the
+trained agents), so it has no default, and a PPO policy is refused (plan that with
 "rrt"). POLAMP's planners in turn refuse a DDPG policy, so a result named "rrt" always means the
 paper's POLAMP-RRT.
 """
@@ -32,8 +33,9 @@ class RLRRT(POLAMPRRT):
 
     def make_steer(self, policy: PolicyLike):
         if policy is None:
-            raise PlanningError("RL-RRT steers with a DDPG policy and none is shipped: give a DDPG checkpoint "
-                                "(polamp plan --checkpoint X.zip), trained with polamp train --algo ddpg")
+            raise PlanningError("RL-RRT steers with a DDPG policy and none ships with the package: give a DDPG "
+                                "checkpoint (polamp plan --checkpoint X.zip): one of the repository's "
+                                "agents/checkpoints/ddpg/, or one trained with polamp train --algo ddpg")
         return super().make_steer(policy)
 
 

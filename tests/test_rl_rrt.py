@@ -198,7 +198,7 @@ def test_each_planner_takes_only_its_algorithm(scripted, tmp_path):
     with pytest.raises(PlanningError, match="RL-RRT steers with a DDPG policy; this is a PPO policy: plan it with "
                                             r"the POLAMP planners"):
         plan(problem, "rl-rrt", STATIC)
-    with pytest.raises(PlanningError, match="RL-RRT steers with a DDPG policy and none is shipped"):
+    with pytest.raises(PlanningError, match="RL-RRT steers with a DDPG policy and none ships with the package"):
         plan(problem, "rl-rrt")
     for planner in ("rrt", "astar", "rrt+wait"):
         with pytest.raises(PlanningError, match=r"steers with a PPO policy; this is a DDPG policy: plan it with "
@@ -215,7 +215,8 @@ def test_the_cli_asks_rl_rrt_for_a_ddpg_checkpoint(tmp_path, capsys):
 
     out = str(tmp_path / "p")
     assert main(["plan", "--planner", "rl-rrt", "--out", out]) == 2
-    assert "rl-rrt steers with a DDPG policy and none is shipped: give a checkpoint" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "rl-rrt steers with a DDPG policy and none ships with the package: give a checkpoint" in err
     assert main(["plan", "--planner", "rl-rrt", "--checkpoint", str(STATIC), "--out", out]) == 2
     assert "RL-RRT steers with a DDPG policy; this is a PPO policy" in capsys.readouterr().err
     scripted_ddpg().save(tmp_path / "ddpg.zip")
