@@ -4,6 +4,7 @@ a short PPO run on the batched env improves the return."""
 
 import hashlib
 import json
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -296,6 +297,21 @@ def test_a_stop_request_catches_one_signal_and_a_second_stops_at_once():
     assert signal.getsignal(signal.SIGTERM) is before  # the caller's handlers come back
 
 
+def shown_steps(bar_text: str) -> float:
+    """The step count a tqdm bar (``unit_scale``) last drew: ``| 1.02k/20.5k [`` is 1020; 0 before any."""
+    counts = re.findall(r"\| *([0-9.]+)(k?)/", bar_text)
+    if not counts:
+        return 0
+    number, kilo = counts[-1]
+    return float(number) * (1000 if kilo else 1)
+
+
+def test_shown_steps_reads_the_bars_last_count():
+    assert shown_steps("") == 0
+    assert shown_steps("empty:   0%|          | 0/20.5k [00:00<?, ?step/s]") == 0
+    assert shown_steps("e:  2%|   | 480/20.5k [00:01<00:40, 490step/s]e:  5%|   | 1.02k/20.5k [00:02") == 1020
+
+
 @pytest.mark.parametrize("algo", ["ppo", "ddpg"])
 def test_sigterm_mid_interval_saves_the_run_and_the_rerun_validates_at_the_same_steps(tmp_path, algo):
     """A campaign stopped between validations (a session's end, a scheduler) keeps what it learned:
@@ -313,8 +329,9 @@ def test_sigterm_mid_interval_saves_the_run_and_the_rerun_validates_at_the_same_
     code = (f"from agents.train import TrainSettings, train; "
             f"train({str(tmp_path / 'run')!r}, TrainSettings(**{tiny!r}), log=lambda *a: print(*a, flush=True))")
     child = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    step = 512 if algo == "ppo" else 8  # what it learned from: whole rollouts (PPO) or steps (DDPG)
     seen = ""
-    while "step/s" not in seen:  # the progress bar is drawn: it learns
+    while shown_steps(seen) <= step:  # the bar is past the first rollout (PPO) or step: it has learned
         out = child.stderr.read(64)
         assert out, f"the training process ended before learning: {seen[-2000:]}"
         seen += out
@@ -322,7 +339,6 @@ def test_sigterm_mid_interval_saves_the_run_and_the_rerun_validates_at_the_same_
     _, err = child.communicate(timeout=120)
     assert child.returncode == 0, (seen + err)[-2000:]
     state = json.loads((tmp_path / "run" / "state.json").read_text())
-    step = 512 if algo == "ppo" else 8  # what it learned from: whole rollouts (PPO) or steps (DDPG)
     assert not state["history"] and 0 < state["timesteps"] < 20_480 and state["timesteps"] % step == 0
     assert state["interval_steps"] == state["timesteps"] == checkpoint_steps(tmp_path / "run" / "latest.zip")
     assert load_policy(tmp_path / "run" / "latest.zip").num_timesteps == state["timesteps"]
