@@ -27,7 +27,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from scenarios.kinematics import CarShape, VehicleLimits
+from scenarios.kinematics import STOPPED, CarShape, VehicleLimits
 
 # ---------------------------------------------------------------------------- the car
 A_MAX, OMEGA_MAX, V_MIN, V_MAX, GAMMA_MAX, DT, WHEELBASE, CENTER_OFFSET, HALF_LENGTH, HALF_WIDTH = range(10)
@@ -63,6 +63,8 @@ def step_into(state, a, omega, p, out, wanted):
         g_w = state[i, 4] + wi * p[DT]
         v = min(max(v_w, p[V_MIN]), p[V_MAX])
         if v * state[i, 3] < 0.0:  # the gear changes at a stop: a step that would cross v = 0 ends at rest
+            v = 0.0
+        if abs(v) < STOPPED:  # a stop is exactly a stop (braking to rest can leave ~1e-17 of rounding)
             v = 0.0
         g = min(max(g_w, -p[GAMMA_MAX]), p[GAMMA_MAX])
         theta = state[i, 2]

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 STATE_SIZE = 5
+STOPPED = 1e-9  # m/s: a slower car is at rest (braking to it, v - (v / dt) * dt, can leave ~1e-17 of rounding)
 X, Y, THETA, V, GAMMA = range(STATE_SIZE)
 
 
@@ -77,8 +78,9 @@ def step(
 
     The controls are clipped to their bounds, then ``v`` and ``gamma`` are updated and
     clipped (a step that would take ``v`` across zero ends at rest instead: the gear changes
-    at a stop, in a row of its own), and the pose follows the exact arc of eq. 1 for the new, constant ``(v, gamma)``
-    (a zero-order hold), so a constant-steering run lies exactly on the circle of radius
+    at a stop, in a row of its own; and a speed below ``STOPPED`` is a stop), and the pose
+    follows the exact arc of eq. 1 for the new, constant ``(v, gamma)`` (a zero-order hold),
+    so a constant-steering run lies exactly on the circle of radius
     ``L / tan(gamma)``. Returns the new states and the requested, unclipped ``v`` and
     ``gamma`` (the reward penalises requests beyond the limits: r_vmax, r_gammamax).
     """
@@ -90,6 +92,7 @@ def step(
     gamma_wanted = state[..., GAMMA] + omega * dt
     v = np.clip(v_wanted, limits.v_min, limits.v_max)
     v = np.where(v * state[..., V] < 0.0, 0.0, v)  # from forward to reverse (or back) through a stop
+    v = np.where(np.abs(v) < STOPPED, 0.0, v)  # a stop is exactly a stop
     gamma = np.clip(gamma_wanted, -limits.gamma_max, limits.gamma_max)
     out = np.empty(np.broadcast(state[..., X], v).shape + (STATE_SIZE,))
     out[..., X], out[..., Y], out[..., THETA] = arc(state[..., X], state[..., Y], state[..., THETA],

@@ -97,3 +97,25 @@ def test_compiled_kernel_equals_the_numpy_reference(rng):
     core.step_into(states, a, omega, core.car_params(limits, shape), out, wanted)
     np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12)
     np.testing.assert_allclose(wanted, np.column_stack([v_w, g_w]), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("v_min", [0.0, -2.0], ids=["forward", "reverse"])
+def test_braking_exactly_to_rest_ends_at_v_zero(v_min):
+    """a = -v / dt asks for v = 0 this step; v - (v / dt) * dt rounds to about 1e-17 for some v
+    (0.41749554799239996 among them), which must still be a stop, in both implementations,
+    while a speed of 1e-6 m/s is left as it is."""
+    limits, shape = VehicleLimits(v_min=v_min), CarShape()
+    v = np.concatenate([[0.41749554799239996], np.linspace(0.01, 0.5, 200)])
+    v = np.concatenate([v, -v]) if v_min < 0 else v
+    assert np.any(np.abs(v + (-v / limits.dt) * limits.dt) > 0.0)  # the rounding this is about
+    states = np.column_stack([np.zeros((len(v), 3)), v, np.zeros(len(v))])
+    a = -v / limits.dt
+    ref, _, _ = kinematics.step(states, a, np.zeros(len(v)), limits, shape)
+    out, wanted = np.empty_like(states), np.empty((len(v), 2))
+    core.step_into(states, a, np.zeros(len(v)), core.car_params(limits, shape), out, wanted)
+    assert (ref[:, 3] == 0.0).all() and (out[:, 3] == 0.0).all()
+    slow = states.copy()
+    slow[:, 3] = 1e-6
+    ref, _, _ = kinematics.step(slow, np.zeros(len(v)), np.zeros(len(v)), limits, shape)
+    core.step_into(slow, np.zeros(len(v)), np.zeros(len(v)), core.car_params(limits, shape), out, wanted)
+    assert (ref[:, 3] == 1e-6).all() and (out[:, 3] == 1e-6).all()
