@@ -1,6 +1,6 @@
 """``polamp``: one console command with sub-commands.
 
-    polamp video [--out episode.mp4] [--seed 0] [--scene NAME] [--steps 300]
+    polamp video [--out episode.mp4] [--seed 0] [--scene NAME] [--steps 300] [--checkpoint X.zip]
     polamp train [--run runs/polamp] [--stages empty,static,dynamic] [--algo ppo|ddpg] [--no-orientation] ...
     polamp train --seeds 0,1,2 [--backend local|ray] [--ray-address auto] --run runs/x   # runs/x/seed-<k>
     polamp evaluate [--checkpoint X.zip] [--tasks fragment0-val,...] [--json out.json]
@@ -27,10 +27,25 @@ def _video(args: argparse.Namespace) -> int:
     config = {"max_steps": args.steps}
     if args.scene:
         config["scene"] = args.scene
+    policy, driver = None, "random actions (give --checkpoint X.zip to drive a policy)"
+    if args.checkpoint is not None:
+        from agents.evaluate import sb3_policy
+        from agents.policy import CheckpointError, check_spaces, load_policy, trained_env_config
+        from polamp_env.config import default_config, resolve, spaces
+
+        try:
+            model = load_policy(args.checkpoint)
+            config.update(trained_env_config(model) or {})  # observe as the policy was trained to
+            check_spaces(model, *spaces(resolve(default_config(), config)), args.checkpoint)
+        except CheckpointError as exc:
+            print(f"polamp video: {exc}", file=sys.stderr)
+            return 2
+        policy, driver = sb3_policy(model), f"the policy {args.checkpoint}"
+    print(f"polamp video: driving {driver}")
     env = gym.make("polamp-parking-v0", render_mode="rgb_array", config=config)
-    summary = record_episode(env, args.out, policy=None, seed=args.seed, progress=True)
+    summary = record_episode(env, args.out, policy=policy, seed=args.seed, progress=True)
     env.close()
-    print(json.dumps(summary, indent=2))
+    print(json.dumps({"driver": driver, **summary}, indent=2))
     return 0
 
 
@@ -243,11 +258,14 @@ def _reproduce(args: argparse.Namespace, rest: list[str]) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="polamp", description="POLAMP: learned steering for kinodynamic planning")
     sub = parser.add_subparsers(dest="command", required=True)
-    video = sub.add_parser("video", help="drive one random-action episode of polamp-parking-v0 and save it as a video")
+    video = sub.add_parser("video", help="drive one episode of polamp-parking-v0 (a policy, or random actions) "
+                                         "and save it as a video")
     video.add_argument("--out", type=Path, default=Path("episode.mp4"), help=".mp4 or .gif (default: episode.mp4)")
     video.add_argument("--seed", type=int, default=0)
     video.add_argument("--scene", default=None, help="a shipped scene name (default: the empty 40 x 40 m task sampler)")
     video.add_argument("--steps", type=int, default=300, help="episode step limit")
+    video.add_argument("--checkpoint", type=Path, default=None,
+                       help="an SB3 checkpoint to drive, in the env it records (default: random actions)")
     video.set_defaults(handler=_video)
 
     train = sub.add_parser("train", help="curriculum-train the PPO (or DDPG) steering policy (rerun to resume)")

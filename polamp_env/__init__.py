@@ -21,4 +21,16 @@ if ENV_ID not in registry:  # a second import (or a reload) must not register it
     register(id=ENV_ID, entry_point="polamp_env.envs.parking:PolampParkingEnv",
              vector_entry_point="polamp_env.batched:BatchedParkingEnv")
 
-__all__ = ["ENV_ID"]
+__all__ = ["ENV_ID", "video"]
+
+# submodules reachable as attributes after ``import polamp_env``, imported on first use: video pulls
+# in imageio and the renderer, which registering the env does not need
+_LAZY = ("video",)
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return importlib.import_module(f"polamp_env.{name}")
+    raise AttributeError(f"module 'polamp_env' has no attribute {name!r}")
