@@ -206,24 +206,31 @@ def window(big: Scene, k: int) -> Scene:
     return Scene(f"{big.name}-window{k}", FRAGMENT, tuple(boxes), tasks, 10, meta)
 
 
-# training traffic like the evaluation maps': each one-NPC task of a fragment, plus 0-10 cars from
-# the dynamic maps' generator (turning, stopping, crossing)
-TRAFFIC_TASKS = {"train": 40, "val": 10}
-TRAFFIC_MAX_NPCS, TRAFFIC_DURATION = 10, 32.0  # s: longer than an episode (300 steps)
+# training traffic like the evaluation maps': each one-NPC task of a fragment, plus extra cars from
+# the dynamic maps' generator (turning, stopping, crossing). "traffic": 0-10 extra cars; "dense":
+# 5-30, about as many as a 40 x 40 m window of Map2 or Map3 holds at 50-70 cars
+TRAFFIC_DURATION = 32.0  # s: longer than an episode (300 steps)
+TRAFFIC_NPCS = {"traffic": (0, 10), "dense": (5, 30)}
+# tasks per split; dense ones take the generator about 10 s each (a car's script is checked
+# against the boxes step by step), so their sets are half as long
+TRAFFIC_TASKS = {"traffic": {"train": 40, "val": 10}, "dense": {"train": 20, "val": 5}}
+TRAFFIC_SEED_TAG = {"traffic": 7, "dense": 8}
 
 
-def traffic(k: int) -> list[Scene]:
-    """Fragment ``k``'s traffic task sets: its first one-NPC tasks (start, goal and adversarial
-    car), each with a seeded number of extra cars drawn from 0..TRAFFIC_MAX_NPCS."""
+def traffic(k: int, kind: str = "traffic") -> list[Scene]:
+    """Fragment ``k``'s traffic task sets of ``kind`` ("traffic" or "dense"): its first one-NPC
+    tasks (start, goal and adversarial car), each with a seeded number of extra cars drawn from
+    ``TRAFFIC_NPCS[kind]``."""
+    low, high = TRAFFIC_NPCS[kind]
     scenes = []
-    for split, n_tasks in TRAFFIC_TASKS.items():
+    for split, n_tasks in TRAFFIC_TASKS[kind].items():
         source = read(DATA / f"fragment{k}-dyn-{split}.json.gz") if split == "train" else \
             read(DATA / f"fragment{k}-dyn-{split}.json")
-        seed = [k, list(TRAFFIC_TASKS).index(split), 7]
+        seed = [k, list(TRAFFIC_TASKS[kind]).index(split), TRAFFIC_SEED_TAG[kind]]
         rng = np.random.default_rng(seed)
         tasks, counts = [], []
         for task in source.tasks[:n_tasks]:
-            count = int(rng.integers(0, TRAFFIC_MAX_NPCS + 1))
+            count = int(rng.integers(low, high + 1))
             # the one-NPC car's start is kept clear like the robot's (NPC starts may not overlap)
             keep_clear = [task.start, task.goal] + [npc.state for npc in task.npcs]
             extra, _ = gen.place_npcs(rng, count, source.size, source.boxes, keep_clear,
@@ -234,7 +241,7 @@ def traffic(k: int) -> list[Scene]:
                 "npc_generator": "scenarios.generators.place_npcs (the dynamic maps' generator), placements=1: "
                                  "a car whose script ends early stops there",
                 "npc_seed": seed, "extra_npcs": counts, "npc_duration_s": TRAFFIC_DURATION}
-        scenes.append(Scene(f"fragment{k}-traffic-{split}", source.size, source.boxes, tuple(tasks), 10, meta))
+        scenes.append(Scene(f"fragment{k}-{kind}-{split}", source.size, source.boxes, tuple(tasks), 10, meta))
     return scenes
 
 
@@ -242,6 +249,7 @@ def _job(args) -> list[str]:
     kind, arg, reference = args
     scenes = {"big": lambda: [big_map(arg, reference)], "fragment": lambda: fragment(arg, reference),
               "dynamic": lambda: [dynamic_map(arg, reference)], "traffic": lambda: traffic(arg),
+              "dense": lambda: traffic(arg, "dense"),
               "window": lambda: [window(read(DATA / f"{arg}.json"), k) for k in range(len(WINDOW_ORIGINS))],
               "lots": lambda: [lots.lot_stalls()]}[kind]()
     out = []
@@ -259,7 +267,8 @@ def main() -> None:
     parser.add_argument("--reference", type=Path, help="folder of the authors' files (with maps/); "
                                                          "not needed with --only lots")
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--only", choices=["big", "fragment", "dynamic", "window", "traffic", "lots"], default=None)
+    parser.add_argument("--only", choices=["big", "fragment", "dynamic", "window", "traffic", "dense", "lots"],
+                        default=None)
     args = parser.parse_args()
     if args.reference is None and args.only != "lots":
         parser.error("--reference is required (unless --only lots)")
@@ -269,6 +278,7 @@ def main() -> None:
     jobs += [("fragment", k, args.reference) for k in range(12)]
     jobs += [("window", m, args.reference) for m in ("map2", "map3")]  # after "big": they read its files
     jobs += [("traffic", k, args.reference) for k in range(12)]  # after "fragment": they read its files
+    jobs += [("dense", k, args.reference) for k in range(12)]
     jobs += [("lots", None, None)]
     jobs = [j for j in jobs if args.only in (None, j[0])]
     with Pool(args.jobs) as pool:
