@@ -19,8 +19,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from planning import command_flags, fmt, policy_note, summarise, sweep, sweep_parser
-from report import ROOT, machine_line, shown, write_section
+from polamp.sweeps import command_flags, fmt, summarise, sweep, sweep_parser
+from report import BENCHMARKS_MD, ROOT, machine_line, policy_note, shown, write_section
 from static_maps import cmp_note, selection
 
 MAPS = ("map2", "map3")
@@ -33,7 +33,8 @@ BASELINES = ("rrt-es", "rrt-dwa", "rl-rrt", "sst", "rrtx-dubins")
 
 
 def main() -> None:
-    parser = sweep_parser(__doc__, "dynamic_maps.jsonl", repeats=10, tasks=10)
+    parser = sweep_parser(__doc__, ROOT / "benchmarks" / "results" / "dynamic_maps.jsonl", BENCHMARKS_MD,
+                          repeats=10, tasks=10)
     parser.add_argument("--counts", default="0,10,20,30,40,50,60,70")
     parser.add_argument("--wait-repeats", type=int, default=3, help="seeds per task for RRT with the 2 s wait")
     parser.add_argument("--figure", type=Path, default=ROOT / "docs" / "planning" / "dynamic_maps.png")

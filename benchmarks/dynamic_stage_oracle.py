@@ -38,7 +38,7 @@ import scenarios
 from planners import Problem, env_config_for, policy_net
 from planners.astar_cmp import solve_local
 from planners.steer import RLSteer
-from planning import checkpoint_id
+from polamp.sweeps import checkpoint_id
 from report import BENCHMARKS_MD, ROOT, write_section
 
 SETS = [f"fragment{k}-dyn-val" for k in range(12)]

@@ -10,7 +10,7 @@ above 92 % up to 50 moving cars.
 Every formula of those tables and figures lives here once: ``benchmarks/reproduce.py`` and
 ``notebooks/reproduction.ipynb`` both call these functions. Nothing here plans: it reads the JSON-lines
 files ``static_maps.py`` and ``dynamic_maps.py`` write (every ``static_maps*.jsonl`` and
-``dynamic_maps*.jsonl`` of a folder), with ``planning.read_rows`` and ``planning.summarise``.
+``dynamic_maps*.jsonl`` of a folder), with ``polamp.sweeps.read_rows`` and ``summarise``.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from typing import IO
 
 import dynamic_maps
 import static_maps
-from planning import fmt, made_by, read_rows, scene_sha, summarise
+from polamp.sweeps import fmt, made_by, read_rows, scene_sha, summarise
 
 # the paper's static table: SR in %, then TTR, samples and time in % of POLAMP-RRT's on the same map
 PAPER_STATIC = {
@@ -114,7 +114,7 @@ def describe_files(results: Results) -> list[str]:
 
 
 def static_summary(results: Results) -> dict[tuple[str, str], dict]:
-    """``planning.summarise`` of each (map, series) of the static maps."""
+    """``summarise`` of each (map, series) of the static maps."""
     return {(m, label): summarise([r for r in rows if r["scene"] == m])
             for m in STATIC_MAPS for label, rows in results.static.items()}
 
@@ -224,7 +224,7 @@ def static_figure(results: Results, target: Path | IO[bytes]) -> None:
 
 
 def dynamic_curves(results: Results) -> tuple[list[int], dict[tuple[str, str], list[dict]]]:
-    """The car counts with results and, per (map, series), ``planning.summarise`` at each count."""
+    """The car counts with results and, per (map, series), ``summarise`` at each count."""
     counts = sorted({r["npcs"] for rows in results.dynamic.values() for r in rows})
     curves = {(m, label): [summarise([r for r in rows if r["map"] == m and r["npcs"] == n]) for n in counts]
               for m in DYNAMIC_MAPS for label, rows in results.dynamic.items()}

@@ -25,7 +25,7 @@ from pathlib import Path
 from agents.evaluate import evaluate, sb3_policy
 from agents.policy import DYNAMIC, LOTS, REVERSE, SHIPPED, STATIC, load_policy, trained_env_config
 from agents.train import QUERY_VALIDATION, stage
-from planning import checkpoint_id
+from polamp.sweeps import checkpoint_id
 from report import BENCHMARKS_MD, ROOT, machine_line, shown, write_section
 
 RESULTS = ROOT / "benchmarks" / "results" / "policy_sets.json"

@@ -11,6 +11,9 @@ import platform
 import time
 from pathlib import Path
 
+from planners import steers_with_policy
+from polamp.sweeps import checkpoint_id, checkpoint_path
+
 ROOT = Path(__file__).resolve().parents[1]
 BENCHMARKS_MD = ROOT / "BENCHMARKS.md"
 
@@ -41,3 +44,14 @@ def shown(path: Path) -> str:
         return str(Path(path).resolve().relative_to(ROOT))
     except ValueError:
         return str(path)
+
+
+def policy_note(rows: list[dict], checkpoint: str | Path | None, stop_checkpoint: str | Path | None = None) -> str:
+    """A caption's sentence naming the policy that the table's POLAMP rows steered with (its
+    file and sha256) and their stop policy if they had one, or nothing when no planner of
+    ``rows`` steers with one."""
+    if not any(steers_with_policy(r["planner"]) for r in rows):
+        return ""
+    stops = "" if stop_checkpoint is None else (f"; stop policy `{shown(checkpoint_path(stop_checkpoint))}` "
+                                                 f"(sha256 {checkpoint_id(stop_checkpoint)})")
+    return f" Policy: `{shown(checkpoint_path(checkpoint))}` (sha256 {checkpoint_id(checkpoint)}){stops}."

@@ -40,7 +40,7 @@ import dynamic_maps
 import paper
 import static_maps
 from planners import steers_with_policy
-from planning import (
+from polamp.sweeps import (
     DEFAULT_TIME_LIMIT,
     ResultsError,
     checkpoint_id,

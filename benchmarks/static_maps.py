@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import json
 
-from planning import command_flags, fmt, policy_note, read_rows, summarise, sweep, sweep_parser
-from report import ROOT, machine_line, write_section
+from polamp.sweeps import command_flags, fmt, read_rows, summarise, sweep, sweep_parser
+from report import BENCHMARKS_MD, ROOT, machine_line, policy_note, write_section
 
 MAPS = ("map1", "map2", "map3")
 PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("astar-cmp", "A*-CMP"), ("rrt-es", "RRT-ES"),
@@ -30,7 +30,7 @@ DEFAULT = ("rrt", "astar")
 # per selection of scenes: the caption's targets, and the script that found which tasks a forward path solves
 TARGETS = {MAPS: "SR >= 95 % on every map, median runtime <= 2 s", ("lot-stalls",): "SR >= 90 %"}
 FEASIBILITY = {MAPS: "forward_feasibility.py", ("lot-stalls",): "lot_stalls.py"}
-RESULTS = "static_maps.jsonl"
+RESULTS = ROOT / "benchmarks" / "results" / "static_maps.jsonl"
 
 
 def selection(parser, args, table=PLANNERS, default=DEFAULT, benchmark="static_maps", maps=MAPS):
@@ -96,7 +96,7 @@ def forward_rows(args, planners, maps) -> list[dict]:
 
 
 def main() -> None:
-    parser = sweep_parser(__doc__, RESULTS, repeats=5, tasks=20)
+    parser = sweep_parser(__doc__, RESULTS, BENCHMARKS_MD, repeats=5, tasks=20)
     parser.add_argument("--planners", default=",".join(DEFAULT),
                         help=f"comma-separated, of {', '.join(p for p, _ in PLANNERS)} (default: {','.join(DEFAULT)})")
     parser.add_argument("--maps", default=",".join(MAPS),

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from agents.policy import DYNAMIC
 from planners import PlanningError, Problem, env_config_for, plan, policy_net
-from planning import ResultsError, checkpoint_id, fmt, run_sweep, summarise
+from polamp.sweeps import ResultsError, checkpoint_id, fmt, run_sweep, summarise
 from report import BENCHMARKS_MD, ROOT, machine_line, write_section
 
 # What the tuning started from: POLAMP-RRT's defaults until it (the static-stage policy's), which

@@ -2,7 +2,7 @@
 multi-seed training run as Ray tasks, on a local Ray instance or a cluster.
 
 Only *where* a piece of work runs lives here. What it does is the same function the local
-backend calls (``benchmarks/planning.py``'s ``plan_query``, ``agents.train.train``), and what
+backend calls (``polamp.sweeps.plan_query``, ``agents.train.train``), and what
 is done with its result (rows appended to the results file, run folders resumed) stays with
 the caller, so that both backends write and resume alike.
 
@@ -11,14 +11,11 @@ Ray is optional (``pip install "polamp[ray]"``); nothing here imports it before 
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Iterable, Iterator
-from pathlib import Path
 from typing import Any
 
 BACKENDS = ("local", "ray")
 INSTALL = 'pip install "polamp[ray]"'
-ROOT = Path(__file__).resolve().parents[1]
 
 
 class RayMissing(ImportError):
@@ -54,18 +51,6 @@ def completed(refs: Iterable[Any]) -> Iterator[Any]:
         yield ray.get(ready[0])
 
 
-def plan_query_task(*args: Any, **kwargs: Any) -> dict:
-    """A Ray task's body: the sweep's own ``plan_query``, from the ``benchmarks`` folder of the
-    checkout this package is installed from (the scripts are not a package), on whatever node
-    runs it; each node needs the repository installed with ``pip install -e ".[ray]"``."""
-    folder = str(ROOT / "benchmarks")
-    if folder not in sys.path:
-        sys.path.insert(0, folder)
-    import planning
-
-    return planning.plan_query(*args, **kwargs)
-
-
 def train_task(run_dir: str, settings: Any) -> tuple[int, dict]:
     """A Ray task's body: one seed's run of ``agents.train.train``, resumable from its folder;
     its seed and final state."""
@@ -74,5 +59,4 @@ def train_task(run_dir: str, settings: Any) -> tuple[int, dict]:
     return settings.seed, train(run_dir, settings)
 
 
-__all__ = ["BACKENDS", "INSTALL", "RayMissing", "require_ray", "connect", "completed", "plan_query_task",
-           "train_task"]
+__all__ = ["BACKENDS", "INSTALL", "RayMissing", "require_ray", "connect", "completed", "train_task"]

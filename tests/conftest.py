@@ -39,12 +39,6 @@ def _benchmark(name: str):
 
 
 @pytest.fixture(scope="module")
-def planning():
-    """benchmarks/planning.py, the sweeps' shared module."""
-    yield from _benchmark("planning")
-
-
-@pytest.fixture(scope="module")
 def reproduce():
     """benchmarks/reproduce.py."""
     yield from _benchmark("reproduce")

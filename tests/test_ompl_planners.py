@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -246,11 +245,8 @@ def test_the_cli_runs_them(tmp_path, capsys):
 
 
 def test_the_sweeps_leave_rrtxs_samples_out_of_the_mean():
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    try:
-        from planning import summarise
-    finally:
-        sys.path.pop(0)
+    from polamp.sweeps import summarise
+
     rows = [{"success": True, "time_to_reach_s": 60.0, "samples": None, "runtime_s": 2.0},
             {"success": False, "time_to_reach_s": None, "samples": None, "runtime_s": 4.0}]
     assert summarise(rows) == {"queries": 2, "sr": 50.0, "ttr": 60.0, "samples": None, "runtime": 3.0,

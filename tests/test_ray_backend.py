@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from polamp import sweeps
+
 ROOT = Path(__file__).resolve().parents[1]
 BENCHMARKS = ROOT / "benchmarks"
 # fast, deterministic queries: A*-CMP's search and RRT's seeded tree end well before the limit (Map1's
@@ -37,18 +39,18 @@ def lines(path: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines()]
 
 
-def test_ray_rows_equal_the_local_rows(planning, cluster, tmp_path):
+def test_ray_rows_equal_the_local_rows(cluster, tmp_path):
     # a limit no query meets (each takes well under a second), so that a loaded machine, or a cold
     # kernel compile counted in the first query, cannot make the two backends' rows differ
-    local = planning.run_sweep(QUERIES, tmp_path / "local.jsonl", None, 60.0)
-    on_ray = planning.run_sweep(QUERIES, tmp_path / "ray.jsonl", None, 60.0, backend="ray")
+    local = sweeps.run_sweep(QUERIES, tmp_path / "local.jsonl", None, 60.0)
+    on_ray = sweeps.run_sweep(QUERIES, tmp_path / "ray.jsonl", None, 60.0, backend="ray")
     assert [r["success"] for r in local] == [True] * 4
     for a, b in zip(local, on_ray, strict=True):  # in the queries' order, whatever order they finished in
         assert {k: v for k, v in a.items() if k != "runtime_s"} == {k: v for k, v in b.items() if k != "runtime_s"}
     assert sorted(map(json.dumps, lines(tmp_path / "ray.jsonl"))) == sorted(map(json.dumps, on_ray))
 
 
-def test_a_killed_ray_sweep_resumes_with_every_query_once(planning, cluster, tmp_path):
+def test_a_killed_ray_sweep_resumes_with_every_query_once(cluster, tmp_path):
     """static_maps.py --backend ray in a driver of its own, joined to the cluster, killed once rows
     exist; a torn half row appended as a kill mid-write leaves it; the rerun plans the rest."""
     results = tmp_path / "r.jsonl"
@@ -71,12 +73,12 @@ def test_a_killed_ray_sweep_resumes_with_every_query_once(planning, cluster, tmp
     assert 1 <= len(before) < len(queries)  # killed mid-way
     with results.open("a") as out:
         out.write(json.dumps({**queries[-1], "success": True})[:30])
-    rows = planning.run_sweep(queries, results, None, 3.0, backend="ray")
+    rows = sweeps.run_sweep(queries, results, None, 3.0, backend="ray")
     written = lines(results)
-    key = [tuple(r[k] for k in planning.QUERY_KEYS) for r in written]
-    assert sorted(key) == sorted(tuple(q[k] for k in planning.QUERY_KEYS) for q in queries)  # each once
+    key = [tuple(r[k] for k in sweeps.QUERY_KEYS) for r in written]
+    assert sorted(key) == sorted(tuple(q[k] for k in sweeps.QUERY_KEYS) for q in queries)  # each once
     assert written[:len(before)] == before and len(rows) == len(queries)
-    assert planning.run_sweep(queries, results, None, 3.0, backend="ray") == rows  # nothing left to plan
+    assert sweeps.run_sweep(queries, results, None, 3.0, backend="ray") == rows  # nothing left to plan
     assert lines(results) == written
 
 
@@ -101,17 +103,17 @@ def test_multi_seed_training_gives_one_resumable_folder_per_seed(cluster, tmp_pa
         train_seeds(tmp_path / "x", [0, 0], settings)
 
 
-def test_without_ray_the_backend_says_how_to_install_it(planning, tmp_path, monkeypatch, capsys):
+def test_without_ray_the_backend_says_how_to_install_it(tmp_path, monkeypatch, capsys):
     from polamp import cli
     from polamp.ray_backend import RayMissing, require_ray
 
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray now fails, as without the extra
     with pytest.raises(RayMissing, match=r'pip install "polamp\[ray\]"'):
         require_ray()
-    args = planning.sweep_parser("doc", "r.jsonl", 1, 1).parse_args(
+    args = sweeps.sweep_parser("doc", "r.jsonl", 1, 1).parse_args(
         ["--backend", "ray", "--results", str(tmp_path / "r.jsonl")])
     with pytest.raises(SystemExit, match=r'needs Ray, which is not installed: pip install "polamp\[ray\]"'):
-        planning.sweep(QUERIES, args)
+        sweeps.sweep(QUERIES, args)
     assert not (tmp_path / "r.jsonl").exists()
     assert cli.main(["train", "--seeds", "0,1", "--backend", "ray", "--run", str(tmp_path / "x")]) == 2
     assert 'pip install "polamp[ray]"' in capsys.readouterr().err and not (tmp_path / "x").exists()

@@ -70,7 +70,7 @@ def test_bad_input_is_refused_with_a_message(reproduce, tmp_path, capsys):
 def test_a_results_file_made_otherwise_is_refused_before_planning(reproduce, tmp_path, capsys):
     import json
 
-    from planning import checkpoint_id
+    from polamp.sweeps import checkpoint_id
 
     row = {"planner": "rrt", "scene": "map1", "task": 0, "seed": 0, "success": False, "time_to_reach_s": None,
            "samples": 0, "rollouts": 0, "runtime_s": 1.0, "message": "", "checkpoint": checkpoint_id(None),
@@ -84,18 +84,18 @@ def test_a_results_file_made_otherwise_is_refused_before_planning(reproduce, tmp
 def test_a_sweep_with_planner_settings_passes_them_and_refuses_rows_without(reproduce, tmp_path):
     import json
 
-    import planning
+    from polamp import sweeps
 
     (lots,) = [s for s in reproduce.SWEEPS if s.settings and s.maps == ("lot-stalls",)]
     settings = '{"node_speed": 0.5, "goal_bias": 0.1, "metric": "reeds_shepp", "max_samples": 3000}'
     assert lots.flags()[-5:] == ["--stop-checkpoint", "agents/checkpoints/polamp_ppo_lots.zip", "--settings", settings,
                                  "--reverse"]
     assert f"--settings '{settings}'" in lots.command()  # as a shell takes it
-    stop = planning.checkpoint_id(reproduce.ROOT / lots.stop_checkpoint)
+    stop = sweeps.checkpoint_id(reproduce.ROOT / lots.stop_checkpoint)
     row = {"planner": "rrt", "scene": "lot-stalls", "task": 0, "seed": 0, "success": False, "time_to_reach_s": None,
            "samples": 0, "rollouts": 0, "runtime_s": 1.0, "message": "", "time_limit": 60.0, "reverse": True,
-           "checkpoint": planning.checkpoint_id(reproduce.ROOT / lots.checkpoint), "settings": {},
-           "stop_checkpoint": stop, "scene_sha": planning.scene_sha("lot-stalls")}
+           "checkpoint": sweeps.checkpoint_id(reproduce.ROOT / lots.checkpoint), "settings": {},
+           "stop_checkpoint": stop, "scene_sha": sweeps.scene_sha("lot-stalls")}
     path = tmp_path / "rows.jsonl"
     path.write_text(json.dumps(row) + "\n")
     expected = ("rows with settings {} (this sweep: {'node_speed': 0.5, 'goal_bias': 0.1, 'metric': 'reeds_shepp', "
@@ -127,12 +127,14 @@ def test_the_papers_tables_take_the_papers_rows_only_and_one_series_per_setting(
     nothing to the policy); a sweep on lot-stalls with reverse gear stays out of the paper's tables."""
     import json
 
-    planning, paper = sys.modules["planning"], reproduce.paper  # imported with reproduce.py
+    from polamp import sweeps
+
+    paper = reproduce.paper
 
     def row(planner, scene, task, checkpoint, reverse=False):
         return {"planner": planner, "scene": scene, "task": task, "seed": 0, "success": True, "time_to_reach_s": 30.0,
                 "samples": 100, "rollouts": 100, "runtime_s": 1.0, "checkpoint": checkpoint, "time_limit": 60.0,
-                "settings": {}, "reverse": reverse, "scene_sha": planning.scene_sha(scene)}
+                "settings": {}, "reverse": reverse, "scene_sha": sweeps.scene_sha(scene)}
 
     dwa = [row("rrt-dwa", "map1", 0, "aaaa"), row("rrt-dwa", "map1", 1, "bbbb")]
     lot = [row("rrt", "lot-stalls", 0, "cccc", reverse=True)]

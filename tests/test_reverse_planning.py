@@ -12,6 +12,7 @@ from stable_baselines3 import PPO
 from agents.policy import STATIC, stamp_env_config
 from planners import PlanningError, Problem, plan, planning_config, policy_net
 from planners.search import verify_trajectory
+from polamp import sweeps
 from polamp.cli import main
 from polamp_env.batched import BatchedParkingEnv
 from polamp_env.sb3 import PolampVecEnv
@@ -287,26 +288,26 @@ def test_the_planners_back_down_a_corridor_too_narrow_to_turn_in(planner):
 
 
 # ------------------------------------------------- the sweeps with reverse gear
-def test_a_sweep_with_reverse_refuses_what_cannot_reverse(planning, tmp_path):
+def test_a_sweep_with_reverse_refuses_what_cannot_reverse(tmp_path):
     """The same refusals as polamp plan --reverse, before anything is planned or written."""
     query = {"planner": "rrt-es", "scene": "lot-stalls", "task": REVERSE_IN, "seed": 0}
     results = tmp_path / "r.jsonl"
     with pytest.raises(PlanningError, match="drives forward only"):
-        planning.run_sweep([query], results, None, 60.0, reverse=True)
+        sweeps.run_sweep([query], results, None, 60.0, reverse=True)
     with pytest.raises(PlanningError, match="trained forward-only"):
-        planning.run_sweep([{**query, "planner": "rrt"}], results, None, 60.0, reverse=True)
+        sweeps.run_sweep([{**query, "planner": "rrt"}], results, None, 60.0, reverse=True)
     assert not results.exists()
 
 
-def test_a_sweep_with_reverse_plans_reverse_and_keys_its_rows_so(planning, tmp_path, reverse_checkpoint):
+def test_a_sweep_with_reverse_plans_reverse_and_keys_its_rows_so(tmp_path, reverse_checkpoint):
     """Rows of a reverse sweep say so and count gear changes; the forward sweep of the same
     queries cannot resume them (nor the other way round)."""
     query = {"planner": "astar-cmp", "scene": "lot-stalls", "task": REVERSE_IN, "seed": 0}
     results = tmp_path / "r.jsonl"
-    (row,) = planning.run_sweep([query], results, None, 30.0, reverse=True)
+    (row,) = sweeps.run_sweep([query], results, None, 30.0, reverse=True)
     assert row["reverse"] is True and row["success"] and row["gear_changes"] >= 1
-    with pytest.raises(planning.ResultsError, match="reverse gear"):
-        planning.run_sweep([query], results, None, 30.0)
-    (row,) = planning.run_sweep([{**query, "planner": "rrt"}], tmp_path / "p.jsonl", reverse_checkpoint, 30.0,
-                                settings={"max_samples": 2}, reverse=True)
+    with pytest.raises(sweeps.ResultsError, match="reverse gear"):
+        sweeps.run_sweep([query], results, None, 30.0)
+    (row,) = sweeps.run_sweep([{**query, "planner": "rrt"}], tmp_path / "p.jsonl", reverse_checkpoint, 30.0,
+                              settings={"max_samples": 2}, reverse=True)
     assert row["reverse"] is True and row["planner_name"] == "POLAMP-RRT"

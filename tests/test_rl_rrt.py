@@ -19,6 +19,7 @@ from agents.train import TrainSettings, train
 from planners import PlanningError, Problem, plan
 from planners.search import verify_trajectory
 from planners.steer import PolicyNet
+from polamp import sweeps
 from polamp_env.batched import BatchedParkingEnv
 from polamp_env.config import FEATURES
 from polamp_env.sb3 import PolampVecEnv
@@ -224,13 +225,13 @@ def test_the_cli_asks_rl_rrt_for_a_ddpg_checkpoint(tmp_path, capsys):
     assert "POLAMP-RRT steers with a PPO policy; this is a DDPG policy" in capsys.readouterr().err
 
 
-def test_a_sweep_refuses_a_ddpg_checkpoint_for_polamp_and_plans_rl_rrt_with_it(planning, tmp_path):
+def test_a_sweep_refuses_a_ddpg_checkpoint_for_polamp_and_plans_rl_rrt_with_it(tmp_path):
     scripted_ddpg().save(tmp_path / "ddpg.zip")
     query = {"scene": "map1", "task": 0, "seed": 0}
     with pytest.raises(PlanningError, match="POLAMP-RRT steers with a PPO policy; this is a DDPG policy"):
-        planning.run_sweep([{**query, "planner": "rrt"}], tmp_path / "a.jsonl", tmp_path / "ddpg.zip", 1.0)
+        sweeps.run_sweep([{**query, "planner": "rrt"}], tmp_path / "a.jsonl", tmp_path / "ddpg.zip", 1.0)
     assert not (tmp_path / "a.jsonl").exists() or not (tmp_path / "a.jsonl").read_text()
-    (row,) = planning.run_sweep([{**query, "planner": "rl-rrt"}], tmp_path / "b.jsonl", tmp_path / "ddpg.zip", 1.0)
+    (row,) = sweeps.run_sweep([{**query, "planner": "rl-rrt"}], tmp_path / "b.jsonl", tmp_path / "ddpg.zip", 1.0)
     assert row["planner_name"] == "RL-RRT" and row["runtime_s"] <= 3.0
 
 

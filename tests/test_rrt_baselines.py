@@ -3,10 +3,7 @@ DWA's choices before an obstacle, both planners on small hand-checked scenes, an
 
 from __future__ import annotations
 
-import importlib
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -264,12 +261,8 @@ def test_the_cli_knows_them_and_refuses_a_checkpoint(tmp_path, capsys):
 
 def test_a_sweep_hands_them_no_policy(tmp_path):
     """The sweep loads the checkpoint for every planner; the baselines must not get it."""
-    benchmarks = str(Path(__file__).resolve().parents[1] / "benchmarks")
-    sys.path.insert(0, benchmarks)
-    try:
-        planning = importlib.import_module("planning")
-    finally:
-        sys.path.remove(benchmarks)
+    from polamp.sweeps import run_sweep
+
     query = {"planner": "rrt-es", "scene": "map3", "task": 0, "seed": 0}
-    (row,) = planning.run_sweep([query], tmp_path / "r.jsonl", None, 10.0)
+    (row,) = run_sweep([query], tmp_path / "r.jsonl", None, 10.0)
     assert row["planner_name"] == "RRT-ES" and row["success"], row["message"]

@@ -1,4 +1,4 @@
-"""The planning sweep's results file (benchmarks/planning.py): what a row's resume key holds,
+"""The planning sweep's results file (benchmarks/sweeps.py): what a row's resume key holds,
 how rows of other settings and torn lines are met, and that the committed files still read."""
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from agents.policy import STATIC  # the checkpoint of the rows of before rows named theirs
+from polamp import sweeps
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 QUERY = {"planner": "rrt", "scene": "map1", "task": 0, "seed": 0}
@@ -37,59 +38,59 @@ def write_rows(path: Path, rows: list[dict], tail: str = "") -> Path:
     return path
 
 
-def test_old_rows_count_as_made_with_the_defaults_of_their_day(planning, tmp_path):
+def test_old_rows_count_as_made_with_the_defaults_of_their_day(tmp_path):
     """Rows of before rows named their checkpoint were made with the static-stage policy, the
     default then: they resume as its rows, and are another checkpoint's for today's default."""
     results = write_rows(tmp_path / "r.jsonl", [old_row()])
     for checkpoint in (STATIC, str(STATIC.with_suffix(""))):  # the file, named or not
-        (row,) = planning.run_sweep([QUERY], results, checkpoint, 60.0, run=False)
-        assert row["checkpoint"] == planning.checkpoint_id(STATIC) and row["settings"] == {}
-    assert planning.checkpoint_id(None) != planning.checkpoint_id(STATIC)
-    with pytest.raises(planning.ResultsError, match="made with other settings"):
-        planning.run_sweep([QUERY], results, None, 60.0, run=False)
+        (row,) = sweeps.run_sweep([QUERY], results, checkpoint, 60.0, run=False)
+        assert row["checkpoint"] == sweeps.checkpoint_id(STATIC) and row["settings"] == {}
+    assert sweeps.checkpoint_id(None) != sweeps.checkpoint_id(STATIC)
+    with pytest.raises(sweeps.ResultsError, match="made with other settings"):
+        sweeps.run_sweep([QUERY], results, None, 60.0, run=False)
 
 
-def test_a_classical_baselines_rows_outlive_a_change_of_the_default_policy(planning, tmp_path):
+def test_a_classical_baselines_rows_outlive_a_change_of_the_default_policy(tmp_path):
     """A*-CMP steers with no policy: its rows (made when the default was the static-stage
     policy) resume under today's default; a POLAMP planner's do not."""
     cmp_query = {**QUERY, "planner": "astar-cmp"}
     results = write_rows(tmp_path / "r.jsonl", [old_row(**cmp_query)])
-    assert len(planning.run_sweep([cmp_query], results, None, 60.0, run=False)) == 1
+    assert len(sweeps.run_sweep([cmp_query], results, None, 60.0, run=False)) == 1
 
 
-def test_the_committed_results_still_report(planning):
+def test_the_committed_results_still_report():
     path = BENCHMARKS / "results" / "static_maps.jsonl"
-    rows = planning.read_rows(path)
-    queries = [{k: r[k] for k in planning.QUERY_KEYS} for r in rows]
-    assert len(planning.run_sweep(queries, path, None, 60.0, run=False)) == len(rows) > 0
+    rows = sweeps.read_rows(path)
+    queries = [{k: r[k] for k in sweeps.QUERY_KEYS} for r in rows]
+    assert len(sweeps.run_sweep(queries, path, None, 60.0, run=False)) == len(rows) > 0
 
 
-def test_rows_of_another_version_of_a_scene_are_refused(planning, tmp_path):
+def test_rows_of_another_version_of_a_scene_are_refused(tmp_path):
     """The committed dynamic rows were made on the dynamic maps' 60 s NPC scripts (their rows
     name no scene version: they read as LEGACY_SCENE_SHA's); the scripts drive to 150 s since,
     so those rows are neither tabulated as the shipped scenes' nor taken as done for them.
     A row naming the shipped version is."""
     import scenarios
 
-    dynamic = planning.read_rows(BENCHMARKS / "results" / "archive" / "dynamic_maps-60s-scripts.jsonl")
-    assert {r["scene_sha"] for r in dynamic} == set(planning.LEGACY_SCENE_SHA.values())
+    dynamic = sweeps.read_rows(BENCHMARKS / "results" / "archive" / "dynamic_maps-60s-scripts.jsonl")
+    assert {r["scene_sha"] for r in dynamic} == set(sweeps.LEGACY_SCENE_SHA.values())
     query = {"planner": "rrt", "scene": "map2-dyn-20", "task": 0, "seed": 0}
     legacy = write_rows(tmp_path / "old.jsonl", [old_row(**query)])
-    with pytest.raises(planning.ResultsError, match="made on another version of map2-dyn-20 .*delete"):
-        planning.run_sweep([query], legacy, STATIC, 60.0, run=False)
-    shipped = planning.scene_sha("map2-dyn-20")
-    assert shipped == planning.hashlib.sha256(scenarios.source("map2-dyn").read_bytes()).hexdigest()[:16]
-    assert shipped != planning.LEGACY_SCENE_SHA["map2-dyn"] and planning.scene_sha("map2-dyn-70") == shipped
+    with pytest.raises(sweeps.ResultsError, match="made on another version of map2-dyn-20 .*delete"):
+        sweeps.run_sweep([query], legacy, STATIC, 60.0, run=False)
+    shipped = sweeps.scene_sha("map2-dyn-20")
+    assert shipped == sweeps.hashlib.sha256(scenarios.source("map2-dyn").read_bytes()).hexdigest()[:16]
+    assert shipped != sweeps.LEGACY_SCENE_SHA["map2-dyn"] and sweeps.scene_sha("map2-dyn-70") == shipped
     current = write_rows(tmp_path / "new.jsonl", [old_row(**query, scene_sha=shipped)])
-    assert len(planning.run_sweep([query], current, STATIC, 60.0, run=False)) == 1
+    assert len(sweeps.run_sweep([query], current, STATIC, 60.0, run=False)) == 1
     # static rows without a version are the shipped files' (those were not regenerated)
-    assert planning.read_rows(write_rows(tmp_path / "s.jsonl", [old_row()]))[0]["scene_sha"] == \
-        planning.scene_sha("map1")
+    assert sweeps.read_rows(write_rows(tmp_path / "s.jsonl", [old_row()]))[0]["scene_sha"] == \
+        sweeps.scene_sha("map1")
 
 
 @pytest.mark.parametrize("run", [False, True], ids=["report-only", "run"])
 @pytest.mark.parametrize("change", ["time limit", "checkpoint", "settings", "gear"])
-def test_rows_of_other_settings_are_refused(planning, tmp_path, change, run):
+def test_rows_of_other_settings_are_refused(tmp_path, change, run):
     """Neither tabulated under another command's header nor taken as done for it."""
     from agents.policy import SHIPPED
 
@@ -103,67 +104,67 @@ def test_rows_of_other_settings_are_refused(planning, tmp_path, change, run):
         settings = {"n_neighbors": 3}
     else:
         reverse = True  # the old row drove forward only
-    with pytest.raises(planning.ResultsError) as caught:
-        planning.run_sweep([QUERY], results, checkpoint, time_limit, run=run, settings=settings, reverse=reverse)
+    with pytest.raises(sweeps.ResultsError) as caught:
+        sweeps.run_sweep([QUERY], results, checkpoint, time_limit, run=run, settings=settings, reverse=reverse)
     message = str(caught.value)
     assert message.startswith(f"{results} holds 1 row made with other settings (checkpoint sha256 ")
     assert "--results " in message and "r-" in message
     assert results.read_text().count("\n") == 1  # untouched
 
 
-def test_the_resume_key_holds_what_made_the_row(planning, tmp_path, monkeypatch):
+def test_the_resume_key_holds_what_made_the_row(tmp_path, monkeypatch):
     """A planned row carries its checkpoint, time limit and settings; a rerun of the same
     command plans nothing; the same query with another setting is refused."""
     results = tmp_path / "r.jsonl"
-    (row,) = planning.run_sweep([QUERY], results, None, 60.0, settings={"n_neighbors": 4})
-    assert row["checkpoint"] == planning.checkpoint_id(None) and len(row["checkpoint"]) == 16
+    (row,) = sweeps.run_sweep([QUERY], results, None, 60.0, settings={"n_neighbors": 4})
+    assert row["checkpoint"] == sweeps.checkpoint_id(None) and len(row["checkpoint"]) == 16
     assert row["time_limit"] == 60.0 and row["settings"] == {"n_neighbors": 4} and row["planner_name"] == "POLAMP-RRT"
 
     def no_planning(*args, **kwargs):
         raise AssertionError("a done query was planned again")
 
-    monkeypatch.setattr(planning, "plan", no_planning)
-    assert planning.run_sweep([QUERY], results, None, 60.0, settings={"n_neighbors": 4}) == [row]
-    with pytest.raises(planning.ResultsError, match="made with other settings"):
-        planning.run_sweep([QUERY], results, None, 60.0, settings={"n_neighbors": 5})
-    with pytest.raises(planning.PlanningError,
+    monkeypatch.setattr(sweeps, "plan", no_planning)
+    assert sweeps.run_sweep([QUERY], results, None, 60.0, settings={"n_neighbors": 4}) == [row]
+    with pytest.raises(sweeps.ResultsError, match="made with other settings"):
+        sweeps.run_sweep([QUERY], results, None, 60.0, settings={"n_neighbors": 5})
+    with pytest.raises(sweeps.PlanningError,
                        match=r"no planner of this sweep \(astar, rrt\) has the setting 'neighbours'"):
-        planning.run_sweep([QUERY, {**QUERY, "planner": "astar"}], results, None, 60.0, settings={"neighbours": 4})
+        sweeps.run_sweep([QUERY, {**QUERY, "planner": "astar"}], results, None, 60.0, settings={"neighbours": 4})
 
 
-def test_rows_made_before_a_default_changed_are_refused(planning, tmp_path, monkeypatch):
+def test_rows_made_before_a_default_changed_are_refused(tmp_path, monkeypatch):
     """A row records its planner's settings in full: when a default changes in the code, the rows
     of before are another setting's (refused, not silently mixed with the new ones); a row from
     before rows recorded it is read as made with today's defaults."""
     from planners import rrt
 
-    monkeypatch.setattr(planning, "plan", lambda problem, planner, policy, **settings: fake_result())
+    monkeypatch.setattr(sweeps, "plan", lambda problem, planner, policy, **settings: fake_result())
     results = tmp_path / "r.jsonl"
-    (row,) = planning.run_sweep([QUERY], results, None, 60.0)
-    assert row["planner_sha"] == planning.planner_sha("rrt", {}) != planning.planner_sha("rrt", {"goal_bias": 0.3})
+    (row,) = sweeps.run_sweep([QUERY], results, None, 60.0)
+    assert row["planner_sha"] == sweeps.planner_sha("rrt", {}) != sweeps.planner_sha("rrt", {"goal_bias": 0.3})
     monkeypatch.setattr(rrt.RRTSettings, "__init__", _with_default(rrt.RRTSettings.__init__, goal_bias=0.3))
-    with pytest.raises(planning.ResultsError, match="a default in the code changed"):
-        planning.run_sweep([QUERY], results, None, 60.0)
+    with pytest.raises(sweeps.ResultsError, match="a default in the code changed"):
+        sweeps.run_sweep([QUERY], results, None, 60.0)
     monkeypatch.undo()
     legacy = {k: v for k, v in row.items() if k != "planner_sha"}
     write_rows(results, [legacy])
-    monkeypatch.setattr(planning, "plan", lambda *a, **k: pytest.fail("a done query was planned again"))
-    assert planning.run_sweep([QUERY], results, None, 60.0)[0]["runtime_s"] == row["runtime_s"]
+    monkeypatch.setattr(sweeps, "plan", lambda *a, **k: pytest.fail("a done query was planned again"))
+    assert sweeps.run_sweep([QUERY], results, None, 60.0)[0]["runtime_s"] == row["runtime_s"]
 
 
-def test_a_setting_added_later_and_left_off_keeps_the_shipped_rows_valid(planning):
+def test_a_setting_added_later_and_left_off_keeps_the_shipped_rows_valid():
     """The shipped results were made before ``node_speed`` existed: left at its off value it is not
     in planner_sha, so every shipped row that records a sha still matches the code's defaults
     (reproduce.py would otherwise call them all stale); set, it is another setting."""
-    assert planning.planner_sha("rrt", {"node_speed": None}) == planning.planner_sha("rrt", {})
-    assert planning.planner_sha("rrt", {"node_speed": 0.5}) != planning.planner_sha("rrt", {})
+    assert sweeps.planner_sha("rrt", {"node_speed": None}) == sweeps.planner_sha("rrt", {})
+    assert sweeps.planner_sha("rrt", {"node_speed": 0.5}) != sweeps.planner_sha("rrt", {})
     checked = 0
     for path in sorted((BENCHMARKS / "results").glob("*.jsonl")):
         for line in path.read_text().splitlines():
             row = json.loads(line)
             if row.get("planner_sha") is not None:
-                own = planning.own_settings(row["planner"], row["settings"])  # a sweep of rrt and astar: rrt's only
-                assert row["planner_sha"] == planning.planner_sha(row["planner"], own), path.name
+                own = sweeps.own_settings(row["planner"], row["settings"])  # a sweep of rrt and astar: rrt's only
+                assert row["planner_sha"] == sweeps.planner_sha(row["planner"], own), path.name
                 checked += 1
     assert checked > 1000
 
@@ -175,15 +176,15 @@ def _with_default(init, **defaults):
     return changed
 
 
-def test_a_setting_goes_to_the_planners_that_have_it(planning, tmp_path, monkeypatch):
+def test_a_setting_goes_to_the_planners_that_have_it(tmp_path, monkeypatch):
     """n_neighbors is RRT's: the A* queries of the same sweep plan without it."""
     calls = []
-    monkeypatch.setattr(planning, "plan", lambda problem, planner, policy, **settings:
+    monkeypatch.setattr(sweeps, "plan", lambda problem, planner, policy, **settings:
                         calls.append((planner, settings)) or fake_result())
-    monkeypatch.setattr(planning, "_WARM", set())
+    monkeypatch.setattr(sweeps, "_WARM", set())
     queries = [QUERY, {**QUERY, "planner": "astar"}, {**QUERY, "seed": 1}]
-    rows = planning.run_sweep(queries, tmp_path / "r.jsonl", None, 60.0, settings={"n_neighbors": 3})
-    warm = planning.WARM_UP_S  # each planner's first plan in a process is thrown away: numba compiles then
+    rows = sweeps.run_sweep(queries, tmp_path / "r.jsonl", None, 60.0, settings={"n_neighbors": 3})
+    warm = sweeps.WARM_UP_S  # each planner's first plan in a process is thrown away: numba compiles then
     assert calls == [("rrt", {"seed": 0, "time_limit": warm, "n_neighbors": 3}),
                      ("rrt", {"seed": 0, "time_limit": 60.0, "n_neighbors": 3}),
                      ("astar", {"seed": 0, "time_limit": warm}), ("astar", {"seed": 0, "time_limit": 60.0}),
@@ -191,38 +192,38 @@ def test_a_setting_goes_to_the_planners_that_have_it(planning, tmp_path, monkeyp
     assert [r["settings"] for r in rows] == [{"n_neighbors": 3}] * 3  # what the sweep was given
 
 
-def test_a_torn_last_line_is_dropped_with_a_warning(planning, tmp_path, capsys):
+def test_a_torn_last_line_is_dropped_with_a_warning(tmp_path, capsys):
     other = {**QUERY, "seed": 1}
     results = write_rows(tmp_path / "r.jsonl", [old_row()], tail=json.dumps(old_row(seed=1))[:40])
-    assert [r["seed"] for r in planning.run_sweep([QUERY, other], results, STATIC, 60.0, run=False)] == [0]
+    assert [r["seed"] for r in sweeps.run_sweep([QUERY, other], results, STATIC, 60.0, run=False)] == [0]
     assert f"warning: {results}, line 2: dropped a torn last line" in capsys.readouterr().err
     assert results.read_text().count("\n") == 1  # reading alone leaves the file as it is
 
 
-def test_a_resumed_sweep_cuts_the_torn_line_before_appending(planning, tmp_path, monkeypatch):
-    monkeypatch.setattr(planning, "plan", lambda *args, **kwargs: fake_result())
+def test_a_resumed_sweep_cuts_the_torn_line_before_appending(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweeps, "plan", lambda *args, **kwargs: fake_result())
     other = {**QUERY, "seed": 1}
     results = write_rows(tmp_path / "r.jsonl", [old_row()], tail=json.dumps(old_row(seed=1))[:40])
-    rows = planning.run_sweep([QUERY, other], results, STATIC, 60.0)
+    rows = sweeps.run_sweep([QUERY, other], results, STATIC, 60.0)
     assert [r["seed"] for r in rows] == [0, 1] and rows[1]["message"] == "fake"
     assert [json.loads(line)["seed"] for line in results.read_text().splitlines()] == [0, 1]
 
 
-def test_a_complete_last_row_without_its_newline_is_kept(planning, tmp_path, monkeypatch):
+def test_a_complete_last_row_without_its_newline_is_kept(tmp_path, monkeypatch):
     """... and the next row goes on a line of its own."""
-    monkeypatch.setattr(planning, "plan", lambda *args, **kwargs: fake_result())
+    monkeypatch.setattr(sweeps, "plan", lambda *args, **kwargs: fake_result())
     results = tmp_path / "r.jsonl"
     results.write_text(json.dumps(old_row()))  # no newline
-    assert len(planning.run_sweep([QUERY, {**QUERY, "seed": 1}], results, STATIC, 60.0)) == 2
+    assert len(sweeps.run_sweep([QUERY, {**QUERY, "seed": 1}], results, STATIC, 60.0)) == 2
     assert [json.loads(line)["seed"] for line in results.read_text().splitlines()] == [0, 1]
 
 
-def test_a_torn_line_inside_the_file_is_an_error_naming_file_and_line(planning, tmp_path):
+def test_a_torn_line_inside_the_file_is_an_error_naming_file_and_line(tmp_path):
     torn = '{"planner": "rr\n'
     results = write_rows(tmp_path / "r.jsonl", [old_row()], tail=torn + json.dumps(old_row(seed=1)) + "\n")
-    with pytest.raises(planning.ResultsError,
+    with pytest.raises(sweeps.ResultsError,
                        match=rf"^{re.escape(str(results))}, line 2: not a JSON row, and not the last"):
-        planning.run_sweep([QUERY], results, STATIC, 60.0, run=False)
+        sweeps.run_sweep([QUERY], results, STATIC, 60.0, run=False)
 
 
 def run_tune(*flags: str):
@@ -238,18 +239,18 @@ def test_the_tuning_benchmark_names_an_unknown_variant():
     assert out.returncode != 0 and "unknown wider_goal" in out.stderr
 
 
-def test_the_tuning_benchmark_tabulates_each_variants_own_file(planning, tmp_path):
+def test_the_tuning_benchmark_tabulates_each_variants_own_file(tmp_path):
     """--report-only reads each variant's file, whose rows must be made with that variant's
     settings, and plans nothing."""
     from agents.policy import DYNAMIC
 
     def rows(settings):
-        made = {**planning.made_with(DYNAMIC, 60.0, settings), "scene_sha": planning.scene_sha("map1")}
+        made = {**sweeps.made_with(DYNAMIC, 60.0, settings), "scene_sha": sweeps.scene_sha("map1")}
         return [old_row(task=0, **made), old_row(task=1, **{**made, "success": False})]
 
     flags = ("--report-only", "--tasks", "2", "--repeats", "1", "--results", str(tmp_path), "--out",
              str(tmp_path / "B.md"))
-    tag = planning.checkpoint_id(DYNAMIC)[:8]
+    tag = sweeps.checkpoint_id(DYNAMIC)[:8]
     # a variant states the tuned settings in full (the former defaults' cone, its own goal bias)
     write_rows(tmp_path / f"bias0-{tag}.jsonl", rows({"goal_cone": [math.pi / 4, math.pi / 2], "goal_bias": 0.0}))
     out = run_tune("--variants", "bias0", *flags)
@@ -262,29 +263,29 @@ def test_the_tuning_benchmark_tabulates_each_variants_own_file(planning, tmp_pat
     assert out.returncode != 0 and "other settings" in out.stderr
 
 
-def test_a_table_names_the_policy_its_polamp_rows_steered_with(planning):
+def test_a_table_names_the_policy_its_polamp_rows_steered_with():
     import hashlib
 
     from agents.policy import DYNAMIC, STATIC
 
     sha = hashlib.sha256(DYNAMIC.read_bytes()).hexdigest()[:16]
-    assert planning.policy_note([{"planner": "rrt-dwa"}, {"planner": "rrt"}], None) == (
+    assert sweeps.policy_note([{"planner": "rrt-dwa"}, {"planner": "rrt"}], None) == (
         f" Policy: `agents/checkpoints/{DYNAMIC.name}` (sha256 {sha}).")
-    assert hashlib.sha256(STATIC.read_bytes()).hexdigest()[:16] in planning.policy_note([{"planner": "astar"}], STATIC)
-    assert planning.policy_note([{"planner": "rrt-dwa"}, {"planner": "astar-cmp"}], None) == ""  # no policy steers
+    assert hashlib.sha256(STATIC.read_bytes()).hexdigest()[:16] in sweeps.policy_note([{"planner": "astar"}], STATIC)
+    assert sweeps.policy_note([{"planner": "rrt-dwa"}, {"planner": "astar-cmp"}], None) == ""  # no policy steers
     static = hashlib.sha256(STATIC.read_bytes()).hexdigest()[:16]
-    assert planning.policy_note([{"planner": "rrt"}], None, STATIC) == (
+    assert sweeps.policy_note([{"planner": "rrt"}], None, STATIC) == (
         f" Policy: `agents/checkpoints/{DYNAMIC.name}` (sha256 {sha}); stop policy "
         f"`agents/checkpoints/{STATIC.name}` (sha256 {static}).")
 
 
-def test_the_reverse_table_counts_gear_changes_and_splits_by_forward_feasibility(planning, tmp_path):
+def test_the_reverse_table_counts_gear_changes_and_splits_by_forward_feasibility(tmp_path):
     """lot-stalls task 0 has a forward path, task 1 none (benchmarks/results/lot_stalls.json): with
     --reverse the table gives the SR on each kind and the gear changes of the successes."""
     import subprocess
     import sys
 
-    made = {**planning.made_with(None, 20.0, reverse=True), "scene_sha": planning.scene_sha("lot-stalls")}
+    made = {**sweeps.made_with(None, 20.0, reverse=True), "scene_sha": sweeps.scene_sha("lot-stalls")}
     query = {"planner": "astar-cmp", "scene": "lot-stalls", "seed": 0}
     write_rows(tmp_path / "r.jsonl", [old_row(**query, task=0, gear_changes=1, **made),
                                       old_row(**query, task=1, gear_changes=3, **made),
@@ -301,29 +302,29 @@ def test_the_reverse_table_counts_gear_changes_and_splits_by_forward_feasibility
         in section
 
 
-def test_a_stop_policy_goes_to_the_stopping_planners_and_into_the_resume_key(planning, tmp_path, monkeypatch):
+def test_a_stop_policy_goes_to_the_stopping_planners_and_into_the_resume_key(tmp_path, monkeypatch):
     """--stop-checkpoint: the rrt and astar queries are planned with it (A*-CMP's without), each
     row records its sha, and a rerun without it (or with another) is refused, not mixed."""
     from agents.policy import SHIPPED
 
     calls = []
-    monkeypatch.setattr(planning, "plan", lambda problem, planner, policy, stop_policy=None, **settings:
+    monkeypatch.setattr(sweeps, "plan", lambda problem, planner, policy, stop_policy=None, **settings:
                         calls.append((planner, stop_policy)) or fake_result())
-    monkeypatch.setattr(planning, "_WARM", set())
+    monkeypatch.setattr(sweeps, "_WARM", set())
     results, stops = tmp_path / "r.jsonl", {"node_speed": 0.5}
     queries = [QUERY, {**QUERY, "planner": "astar-cmp"}]
-    rows = planning.run_sweep(queries, results, STATIC, 60.0, settings=stops, stop_checkpoint=SHIPPED)
+    rows = sweeps.run_sweep(queries, results, STATIC, 60.0, settings=stops, stop_checkpoint=SHIPPED)
     assert [planner for planner, _ in calls] == ["rrt", "rrt", "astar-cmp", "astar-cmp"]  # each warmed up first
     assert calls[0][1] is calls[1][1] is not None and calls[2][1] is calls[3][1] is None  # A*-CMP takes none
-    assert np.array_equal(calls[0][1].weights[0], planning.policy_net(SHIPPED).weights[0])  # the stop policy's
-    assert not np.array_equal(calls[0][1].weights[0], planning.policy_net(STATIC).weights[0])
-    assert all(r["stop_checkpoint"] == planning.checkpoint_id(SHIPPED) for r in rows)
-    assert planning.run_sweep(queries, results, STATIC, 60.0, settings=stops, stop_checkpoint=SHIPPED) == rows
+    assert np.array_equal(calls[0][1].weights[0], sweeps.policy_net(SHIPPED).weights[0])  # the stop policy's
+    assert not np.array_equal(calls[0][1].weights[0], sweeps.policy_net(STATIC).weights[0])
+    assert all(r["stop_checkpoint"] == sweeps.checkpoint_id(SHIPPED) for r in rows)
+    assert sweeps.run_sweep(queries, results, STATIC, 60.0, settings=stops, stop_checkpoint=SHIPPED) == rows
     for other in (None, STATIC):
-        with pytest.raises(planning.ResultsError, match="made with other settings") as caught:
-            planning.run_sweep(queries, results, STATIC, 60.0, settings=stops, stop_checkpoint=other)
-        assert f"stop policy sha256 {planning.checkpoint_id(SHIPPED)}" in str(caught.value)
-    with pytest.raises(planning.PlanningError, match="set node_speed"):
-        planning.run_sweep([QUERY], tmp_path / "n.jsonl", STATIC, 60.0, stop_checkpoint=SHIPPED)
-    with pytest.raises(planning.PlanningError, match="takes a stop policy"):
-        planning.run_sweep([queries[1]], tmp_path / "c.jsonl", STATIC, 60.0, stop_checkpoint=SHIPPED)
+        with pytest.raises(sweeps.ResultsError, match="made with other settings") as caught:
+            sweeps.run_sweep(queries, results, STATIC, 60.0, settings=stops, stop_checkpoint=other)
+        assert f"stop policy sha256 {sweeps.checkpoint_id(SHIPPED)}" in str(caught.value)
+    with pytest.raises(sweeps.PlanningError, match="set node_speed"):
+        sweeps.run_sweep([QUERY], tmp_path / "n.jsonl", STATIC, 60.0, stop_checkpoint=SHIPPED)
+    with pytest.raises(sweeps.PlanningError, match="takes a stop policy"):
+        sweeps.run_sweep([queries[1]], tmp_path / "c.jsonl", STATIC, 60.0, stop_checkpoint=SHIPPED)

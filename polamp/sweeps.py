@@ -1,6 +1,6 @@
-"""The planning sweep both map benchmarks run: every (planner, scene, task, seed) query once,
-appended to a JSON-lines file as it finishes, so a rerun of the same command skips what is
-done and an interrupted sweep continues where it stopped.
+"""The planning sweeps' engine, which benchmarks/static_maps.py and dynamic_maps.py run: every
+(planner, scene, task, seed) query once, appended to a JSON-lines file as it finishes, so a rerun
+of the same command skips what is done and an interrupted sweep continues where it stopped.
 
 Each row also records what made it: the checkpoint (its file's sha256), the time limit, the
 planner settings given with ``--settings`` and the scene's version (``scene_sha``, its shipped
@@ -48,8 +48,7 @@ from planners import (
     steers_with_policy,
     uses_policy,
 )
-from polamp.ray_backend import BACKENDS, RayMissing, completed, connect, plan_query_task, require_ray
-from report import BENCHMARKS_MD, ROOT, shown
+from polamp.ray_backend import BACKENDS, RayMissing, completed, connect, require_ray
 
 DEFAULT_TIME_LIMIT = 60.0
 QUERY_KEYS = ("planner", "scene", "task", "seed")
@@ -110,17 +109,6 @@ def scene_sha(scene: str) -> str:
 @functools.cache
 def _legacy_scene_sha(scene: str) -> str:
     return LEGACY_SCENE_SHA.get(scenarios.source(scene).name.split(".json")[0]) or scene_sha(scene)
-
-
-def policy_note(rows: list[dict], checkpoint: str | Path | None, stop_checkpoint: str | Path | None = None) -> str:
-    """A caption's sentence naming the policy that the table's POLAMP rows steered with (its
-    file and sha256) and their stop policy if they had one, or nothing when no planner of
-    ``rows`` steers with one."""
-    if not any(steers_with_policy(r["planner"]) for r in rows):
-        return ""
-    stops = "" if stop_checkpoint is None else (f"; stop policy `{shown(checkpoint_path(stop_checkpoint))}` "
-                                                 f"(sha256 {checkpoint_id(stop_checkpoint)})")
-    return f" Policy: `{shown(checkpoint_path(checkpoint))}` (sha256 {checkpoint_id(checkpoint)}){stops}."
 
 
 def made_with(checkpoint: str | Path | None, time_limit: float, settings: dict | None = None,
@@ -343,7 +331,7 @@ def _execute(todo: list[dict], checkpoint: str | Path | None, time_limit: float,
     if backend != "ray":
         raise PlanningError(f"unknown backend {backend!r}: use {' or '.join(BACKENDS)}")
     ray = connect(ray_address)
-    task = ray.remote(num_cpus=1)(plan_query_task)
+    task = ray.remote(num_cpus=1)(plan_query)
     shipped, stop = (None if c is None else ray.put(checkpoint_path(c).read_bytes())
                      for c in (checkpoint, stop_checkpoint))
     yield from completed([task.remote(q, shipped, time_limit, given[q["planner"]], made, stop) for q in todo])
@@ -389,8 +377,9 @@ def _mend(results: Path, torn: int | None) -> None:
             f.write(b"\n")
 
 
-def sweep_parser(doc: str, results: str, repeats: int, tasks: int) -> argparse.ArgumentParser:
-    """The options every planning sweep takes (its own ones are added by the caller)."""
+def sweep_parser(doc: str, results: Path, out: Path, repeats: int, tasks: int) -> argparse.ArgumentParser:
+    """The options every planning sweep takes (its own ones are added by the caller); ``results``
+    and ``out`` are the defaults of ``--results`` and ``--out`` (the markdown file it reports to)."""
     parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=repeats, help="RRT seeds per task (A* runs once)")
     parser.add_argument("--tasks", type=int, default=tasks)
@@ -401,8 +390,8 @@ def sweep_parser(doc: str, results: str, repeats: int, tasks: int) -> argparse.A
     parser.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT)
     parser.add_argument("--settings", type=json.loads, default={},
                         help='planner settings as JSON, e.g. {"n_neighbors": 3} (see planners.plan)')
-    parser.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / results)
-    parser.add_argument("--out", type=Path, default=BENCHMARKS_MD)
+    parser.add_argument("--results", type=Path, default=results)
+    parser.add_argument("--out", type=Path, default=out)
     parser.add_argument("--shard", default="0/1", help="K/N: plan only every N-th query from the K-th (run N at once)")
     parser.add_argument("--reverse", action="store_true",
                         help="the car may drive backwards (the env's reverse: True): rrt and astar need a "
