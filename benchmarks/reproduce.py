@@ -146,12 +146,8 @@ SWEEPS = (
     # the paper's N_max of 1,500 for RL-RRT, as for POLAMP-RRT (RRTSettings' default)
     Sweep("static_maps", ("rl-rrt",), repeats=5, checkpoint=RL_RRT_POLICY),
     Sweep("dynamic_maps", ("rl-rrt",), repeats=10, counts=ALL_COUNTS, checkpoint=RL_RRT_POLICY),
-    # not the paper's: the parking lot with stalls and Map1-3, with reverse gear: the shipped reverse policy
-    # drives, the parking policy steers every extension again to a stop (node_speed), and an RRT sample in
-    # ten is drawn in the goal's approach cone; RRT's nearest metric is the Reeds-Shepp length, and N_max is
-    # 3,000 (the paper's 1,500 is for a car that drives forwards only: Map1 98 % with it). The rows of the
-    # reverse policy alone (lot-stalls 20 %), of the parking policy alone and at N_max 1,500 are in
-    # results/archive/
+    # not the paper's: the parking lot with stalls and Map1-3 with reverse gear, the reverse policy driving and
+    # the parking policy stopping each extension (docs/training/reverse.md measures why these settings)
     Sweep("static_maps", ("rrt", "astar"), repeats=5, maps=("lot-stalls",), reverse=True, **REVERSE_PLANNING),
     Sweep("static_maps", ("rrt", "astar"), repeats=5, reverse=True, **REVERSE_PLANNING),
 )
@@ -188,7 +184,7 @@ def check(sweep: Sweep, path: Path) -> list[str]:
                         "than the shipped scene files (delete the file to redo it)")
     shas = {p: planner_sha(p, own_settings(p, sweep.planner_settings)) for p in sweep.planners}
     changed = sorted({r["planner"] for r in rows if r["planner"] in shas
-                      and r.get("planner_sha") not in (None, shas[r["planner"]])})
+                      and r["planner_sha"] != shas[r["planner"]]})
     if changed:
         problems.append(f"rows of {', '.join(changed)} made with other defaults of the planner than the code's now")
     strangers = sorted({r["planner"] for r in rows} - set(sweep.planners))

@@ -2,19 +2,13 @@
 (planner, scene, task, seed) query once, appended to a JSON-lines file as it finishes, so a rerun
 of the same command skips what is done and an interrupted sweep continues where it stopped.
 
-Each row also records what made it: the checkpoint (its file's sha256), the time limit, the
-planner settings given with ``--settings`` and the scene's version (``scene_sha``, its shipped
-file's sha256); they are part of the resume key. One results
-file holds the rows of one such setting: a rerun with another checkpoint or time limit is
-refused, rather than printing the old rows under the new command's header (it names the
-file and suggests a --results path of its own). Rows written before these fields existed
-were made with the defaults of their day (the static-stage checkpoint, 60 s, no settings, the
-scene files of before the rows named theirs: ``LEGACY_SCENE_SHA``) and are read as such. A
-results file whose rows were made on another version of a scene than the shipped one is
-refused, like one of another checkpoint. Since 2026-12-20 a row also records its planner's
-settings in full (``planner_sha``: its defaults in the code with the given settings over them),
-so that a default changed in the code makes the rows of before another setting's; rows without
-it are read as made with today's defaults.
+Each row also records what made it (``MADE_KEYS``): the checkpoint (its file's sha256), the time
+limit, the planner settings given with ``--settings``, the gear, the scene's version (``scene_sha``,
+its shipped file's sha256) and the planner's settings in full (``planner_sha``: its defaults in the
+code with the given settings over them); they are part of the resume key. One results file holds
+the rows of one such setting: a rerun with another checkpoint or time limit, on another version of
+a scene or after a default changed in the code is refused, rather than printing the old rows under
+the new command's header (it names the file and suggests a --results path of its own).
 """
 
 from __future__ import annotations
@@ -52,15 +46,10 @@ from polamp.ray_backend import BACKENDS, RayMissing, completed, connect, require
 
 DEFAULT_TIME_LIMIT = 60.0
 QUERY_KEYS = ("planner", "scene", "task", "seed")
+# what made a row, in every row (a row planned with a stop policy also names it: "stop_checkpoint")
+MADE_KEYS = ("checkpoint", "time_limit", "settings", "reverse", "scene_sha", "planner_sha")
 # a planner's settings that are the query's or the sweep's, not the planner's (in the key already)
 RUN_FIELDS = ("seed", "time_limit", "progress")
-# settings added after rows were made, with the value that does what the code did before them:
-# while a sweep leaves one so, it is left out of planner_sha and the older rows stay valid
-LATER_SETTINGS = {"node_speed": None, "metric": "turn"}
-# the scene files rows were made on before rows recorded theirs: the dynamic maps' NPC scripts
-# then ended at 60 s (they drive to 150 s since); every other shipped scene file is unchanged
-LEGACY_SCENE_SHA = {"map2-dyn": "2ee4290aecf11927", "map3-dyn": "85ca272e0e52b61d"}
-
 
 class ResultsError(ValueError):
     """A results file a sweep cannot resume: a line inside it is not a row, or its rows were
@@ -88,15 +77,6 @@ def checkpoint_path(checkpoint: str | Path | None) -> Path:
 
 
 @functools.cache
-def _legacy_id() -> str:
-    """The checkpoint of the rows written before rows named theirs: the static-stage policy, the
-    planners' default then (whatever the default is now)."""
-    from agents.policy import STATIC
-
-    return checkpoint_id(STATIC)
-
-
-@functools.cache
 def scene_sha(scene: str) -> str:
     """The first 16 hex digits of the sha256 of the shipped file a scene name reads: a row made on
     another version of the scene (regenerated NPC scripts, say) is another row."""
@@ -104,11 +84,6 @@ def scene_sha(scene: str) -> str:
         return hashlib.sha256(scenarios.source(scene).read_bytes()).hexdigest()[:16]
     except KeyError as exc:
         raise ResultsError(exc.args[0]) from None
-
-
-@functools.cache
-def _legacy_scene_sha(scene: str) -> str:
-    return LEGACY_SCENE_SHA.get(scenarios.source(scene).name.split(".json")[0]) or scene_sha(scene)
 
 
 def made_with(checkpoint: str | Path | None, time_limit: float, settings: dict | None = None,
@@ -125,8 +100,7 @@ def planner_sha(planner: str, settings: dict) -> str:
     """The first 16 hex digits of the sha256 of ``planner``'s settings in full as a sweep makes
     them (its defaults in the code, ``settings`` over them), less the query's seed and the
     sweep's time limit: a row made before a default changed is another setting's row."""
-    full = {k: v for k, v in asdict(settings_for(planner, **settings)).items()
-            if k not in RUN_FIELDS and not (k in LATER_SETTINGS and v == LATER_SETTINGS[k])}
+    full = {k: v for k, v in asdict(settings_for(planner, **settings)).items() if k not in RUN_FIELDS}
     return hashlib.sha256(json.dumps(full, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -140,7 +114,7 @@ def made_by(row: dict) -> tuple:
 
 
 def _key(row: dict) -> tuple:
-    return tuple(row[k] for k in QUERY_KEYS) + (row["scene_sha"], row.get("planner_sha")) + made_by(row)
+    return tuple(row[k] for k in QUERY_KEYS) + (row["scene_sha"], row["planner_sha"]) + made_by(row)
 
 
 def _describe(row: dict) -> str:
@@ -151,7 +125,7 @@ def _describe(row: dict) -> str:
 
 
 def read_rows(path: Path) -> list[dict]:
-    """The rows of a results file, those of before the made-with fields with the defaults."""
+    """The rows of a results file (a torn last line left out)."""
     return _load(path)[0]
 
 
@@ -176,15 +150,10 @@ def _load(path: Path) -> tuple[list[dict], int | None]:
                 print(f"warning: {path}, line {i + 1}: dropped a torn last line (a sweep stopped mid-write); "
                       "its query is planned again", file=sys.stderr)
                 return rows, offset
-            if not (isinstance(row, dict) and all(k in row for k in QUERY_KEYS)):
+            missing = [k for k in (*QUERY_KEYS, *MADE_KEYS) if not isinstance(row, dict) or k not in row]
+            if missing:
                 raise ResultsError(f"{path}, line {i + 1}: not a sweep row (a JSON object with "
-                                   f"{', '.join(QUERY_KEYS)})")
-            row.setdefault("checkpoint", _legacy_id())
-            row.setdefault("time_limit", DEFAULT_TIME_LIMIT)
-            row.setdefault("settings", {})
-            row.setdefault("reverse", False)  # rows of before reverse gear was planned drove forward only
-            if "scene_sha" not in row:
-                row["scene_sha"] = _legacy_scene_sha(row["scene"])
+                                   f"{', '.join(QUERY_KEYS + MADE_KEYS)}; it lacks {', '.join(missing)})")
             rows.append(row)
         offset += len(line)
     return rows, None
@@ -209,9 +178,6 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
     full = {p: planner_sha(p, given[p]) for p in given}
     queries = [{**q, "scene_sha": scene_sha(q["scene"]), "planner_sha": full[q["planner"]]} for q in queries]
     rows, torn = _load(results)
-    for r in rows:  # a row of before rows recorded it: made with today's defaults
-        if r.get("planner_sha") is None and r["planner"] in full:
-            r["planner_sha"] = full[r["planner"]]
     stale = [r for r in rows if r["scene_sha"] != scene_sha(r["scene"])]
     if stale:
         raise ResultsError(
@@ -219,14 +185,7 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
             f"{', '.join(sorted({r['scene'] for r in stale})[:3])} (scene file sha256 {stale[0]['scene_sha']}, "
             f"shipped now: {scene_sha(stale[0]['scene'])}). One results file holds one version's rows: give this "
             f"run its own file (--results), or delete {results} to redo it.")
-    changed = [r for r in rows if r["planner"] in full and r["planner_sha"] != full[r["planner"]]]
-    if changed:
-        raise ResultsError(
-            f"{results} holds {len(changed)} row{'s' if len(changed) > 1 else ''} of "
-            f"{', '.join(sorted({r['planner'] for r in changed}))} made with other settings of the planner in full "
-            f"(planner_sha {changed[0]['planner_sha']}, now {full[changed[0]['planner']]}): a default in the code "
-            f"changed since they were made. One results file holds one setting's rows: give this run its own file "
-            f"(--results), or delete {results} to redo it.")
+    # rows given other settings first: their planner_sha differs too, but not because a default changed
     others = [r for r in rows if made_by(r) != made_by({**made, "planner": r["planner"]})]
     if others:
         own = results.with_name(f"{results.stem}-{made['checkpoint'][:8]}-t{time_limit:g}{results.suffix}")
@@ -235,6 +194,14 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
             f"({_describe(others[0])}) than this run's ({_describe(made)}). One results file holds one setting's "
             f"rows, so that no table mixes them: give this run its own file (e.g. --results {own}), or delete "
             f"{results} to redo it.")
+    changed = [r for r in rows if r["planner"] in full and r["planner_sha"] != full[r["planner"]]]
+    if changed:
+        raise ResultsError(
+            f"{results} holds {len(changed)} row{'s' if len(changed) > 1 else ''} of "
+            f"{', '.join(sorted({r['planner'] for r in changed}))} made with other settings of the planner in full "
+            f"(planner_sha {changed[0]['planner_sha']}, now {full[changed[0]['planner']]}): a default in the code "
+            f"changed since they were made. One results file holds one setting's rows: give this run its own file "
+            f"(--results), or delete {results} to redo it.")
     done = {_key(r): r for r in rows}
     keys = [_key({**q, **made}) for q in queries]
     # shard (k, n): this process plans every n-th query from the k-th, so n processes can share

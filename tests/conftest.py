@@ -39,6 +39,12 @@ def _benchmark(name: str):
 
 
 @pytest.fixture(scope="module")
+def report():
+    """benchmarks/report.py, the scripts' captions and sections."""
+    yield from _benchmark("report")
+
+
+@pytest.fixture(scope="module")
 def reproduce():
     """benchmarks/reproduce.py."""
     yield from _benchmark("reproduce")

@@ -70,11 +70,12 @@ def test_bad_input_is_refused_with_a_message(reproduce, tmp_path, capsys):
 def test_a_results_file_made_otherwise_is_refused_before_planning(reproduce, tmp_path, capsys):
     import json
 
-    from polamp.sweeps import checkpoint_id
+    from polamp.sweeps import checkpoint_id, planner_sha, scene_sha
 
     row = {"planner": "rrt", "scene": "map1", "task": 0, "seed": 0, "success": False, "time_to_reach_s": None,
            "samples": 0, "rollouts": 0, "runtime_s": 1.0, "message": "", "checkpoint": checkpoint_id(None),
-           "time_limit": 60.0, "settings": {}}
+           "time_limit": 60.0, "settings": {}, "reverse": False, "scene_sha": scene_sha("map1"),
+           "planner_sha": planner_sha("rrt", {})}
     (tmp_path / "static_maps-rrt+astar-cmp.jsonl").write_text(json.dumps(row) + "\n")  # the smoke's runs at 5 s
     with pytest.raises(SystemExit) as exc:
         reproduce.main(["--smoke", "--out", str(tmp_path), "--results", str(tmp_path)])
@@ -95,7 +96,8 @@ def test_a_sweep_with_planner_settings_passes_them_and_refuses_rows_without(repr
     row = {"planner": "rrt", "scene": "lot-stalls", "task": 0, "seed": 0, "success": False, "time_to_reach_s": None,
            "samples": 0, "rollouts": 0, "runtime_s": 1.0, "message": "", "time_limit": 60.0, "reverse": True,
            "checkpoint": sweeps.checkpoint_id(reproduce.ROOT / lots.checkpoint), "settings": {},
-           "stop_checkpoint": stop, "scene_sha": sweeps.scene_sha("lot-stalls")}
+           "stop_checkpoint": stop, "scene_sha": sweeps.scene_sha("lot-stalls"),
+           "planner_sha": sweeps.planner_sha("rrt", json.loads(settings))}
     path = tmp_path / "rows.jsonl"
     path.write_text(json.dumps(row) + "\n")
     expected = ("rows with settings {} (this sweep: {'node_speed': 0.5, 'goal_bias': 0.1, 'metric': 'reeds_shepp', "
@@ -134,7 +136,8 @@ def test_the_papers_tables_take_the_papers_rows_only_and_one_series_per_setting(
     def row(planner, scene, task, checkpoint, reverse=False):
         return {"planner": planner, "scene": scene, "task": task, "seed": 0, "success": True, "time_to_reach_s": 30.0,
                 "samples": 100, "rollouts": 100, "runtime_s": 1.0, "checkpoint": checkpoint, "time_limit": 60.0,
-                "settings": {}, "reverse": reverse, "scene_sha": sweeps.scene_sha(scene)}
+                "settings": {}, "reverse": reverse, "scene_sha": sweeps.scene_sha(scene),
+                "planner_sha": sweeps.planner_sha(planner, {})}
 
     dwa = [row("rrt-dwa", "map1", 0, "aaaa"), row("rrt-dwa", "map1", 1, "bbbb")]
     lot = [row("rrt", "lot-stalls", 0, "cccc", reverse=True)]

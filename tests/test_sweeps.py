@@ -1,4 +1,4 @@
-"""The planning sweep's results file (benchmarks/sweeps.py): what a row's resume key holds,
+"""The planning sweep's results file (polamp/sweeps.py): what a row's resume key holds,
 how rows of other settings and torn lines are met, and that the committed files still read."""
 
 from __future__ import annotations
@@ -11,18 +11,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.policy import STATIC  # the checkpoint of the rows of before rows named theirs
+from agents.policy import STATIC
 from polamp import sweeps
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 QUERY = {"planner": "rrt", "scene": "map1", "task": 0, "seed": 0}
 
 
-def old_row(**fields) -> dict:
-    """A row as the sweep wrote them before rows said what made them (checkpoint, settings)."""
-    return {**QUERY, "planner_name": "POLAMP-RRT", "success": True, "time_to_reach_s": 34.3, "samples": 237,
-            "rollouts": 640, "runtime_s": 0.83, "trajectory_steps": 343, "message": "reached", "time_limit": 60.0,
-            **fields}
+def made_row(**fields) -> dict:
+    """A row as the sweep writes it, made with STATIC, 60 s, no settings, forward, on the shipped
+    scene and the code's planner defaults (``fields`` over that)."""
+    row = {**QUERY, "planner_name": "POLAMP-RRT", "success": True, "time_to_reach_s": 34.3, "samples": 237,
+           "rollouts": 640, "runtime_s": 0.83, "trajectory_steps": 343, "message": "reached",
+           **sweeps.made_with(STATIC, 60.0), **fields}
+    row.setdefault("scene_sha", sweeps.scene_sha(row["scene"]))
+    row.setdefault("planner_sha", sweeps.planner_sha(row["planner"], sweeps.own_settings(row["planner"],
+                                                                                        row["settings"])))
+    return row
 
 
 def fake_result():
@@ -38,10 +43,8 @@ def write_rows(path: Path, rows: list[dict], tail: str = "") -> Path:
     return path
 
 
-def test_old_rows_count_as_made_with_the_defaults_of_their_day(tmp_path):
-    """Rows of before rows named their checkpoint were made with the static-stage policy, the
-    default then: they resume as its rows, and are another checkpoint's for today's default."""
-    results = write_rows(tmp_path / "r.jsonl", [old_row()])
+def test_rows_resume_as_their_checkpoints_and_are_another_checkpoints_for_another(tmp_path):
+    results = write_rows(tmp_path / "r.jsonl", [made_row()])
     for checkpoint in (STATIC, str(STATIC.with_suffix(""))):  # the file, named or not
         (row,) = sweeps.run_sweep([QUERY], results, checkpoint, 60.0, run=False)
         assert row["checkpoint"] == sweeps.checkpoint_id(STATIC) and row["settings"] == {}
@@ -50,11 +53,21 @@ def test_old_rows_count_as_made_with_the_defaults_of_their_day(tmp_path):
         sweeps.run_sweep([QUERY], results, None, 60.0, run=False)
 
 
+@pytest.mark.parametrize("field", sweeps.MADE_KEYS)
+def test_a_row_that_does_not_say_what_made_it_is_refused(tmp_path, field):
+    """No field of what made a row is guessed: a row without one is no sweep row."""
+    row = {k: v for k, v in made_row().items() if k != field}
+    results = write_rows(tmp_path / "r.jsonl", [made_row(seed=1), row])
+    with pytest.raises(sweeps.ResultsError, match=rf"^{re.escape(str(results))}, line 2: not a sweep row .* "
+                                                  rf"it lacks {field}\)$"):
+        sweeps.read_rows(results)
+
+
 def test_a_classical_baselines_rows_outlive_a_change_of_the_default_policy(tmp_path):
     """A*-CMP steers with no policy: its rows (made when the default was the static-stage
     policy) resume under today's default; a POLAMP planner's do not."""
     cmp_query = {**QUERY, "planner": "astar-cmp"}
-    results = write_rows(tmp_path / "r.jsonl", [old_row(**cmp_query)])
+    results = write_rows(tmp_path / "r.jsonl", [made_row(**cmp_query)])
     assert len(sweeps.run_sweep([cmp_query], results, None, 60.0, run=False)) == 1
 
 
@@ -66,26 +79,20 @@ def test_the_committed_results_still_report():
 
 
 def test_rows_of_another_version_of_a_scene_are_refused(tmp_path):
-    """The committed dynamic rows were made on the dynamic maps' 60 s NPC scripts (their rows
-    name no scene version: they read as LEGACY_SCENE_SHA's); the scripts drive to 150 s since,
-    so those rows are neither tabulated as the shipped scenes' nor taken as done for them.
-    A row naming the shipped version is."""
+    """Rows made on the dynamic maps' former NPC scripts (they ended at 60 s; the shipped ones
+    drive to 150 s) are neither tabulated as the shipped scenes' nor taken as done for them; a row
+    naming the shipped version is. Every car count of a map reads the same file."""
     import scenarios
 
-    dynamic = sweeps.read_rows(BENCHMARKS / "results" / "archive" / "dynamic_maps-60s-scripts.jsonl")
-    assert {r["scene_sha"] for r in dynamic} == set(sweeps.LEGACY_SCENE_SHA.values())
     query = {"planner": "rrt", "scene": "map2-dyn-20", "task": 0, "seed": 0}
-    legacy = write_rows(tmp_path / "old.jsonl", [old_row(**query)])
+    older = write_rows(tmp_path / "old.jsonl", [made_row(**query, scene_sha="2ee4290aecf11927")])
     with pytest.raises(sweeps.ResultsError, match="made on another version of map2-dyn-20 .*delete"):
-        sweeps.run_sweep([query], legacy, STATIC, 60.0, run=False)
+        sweeps.run_sweep([query], older, STATIC, 60.0, run=False)
     shipped = sweeps.scene_sha("map2-dyn-20")
     assert shipped == sweeps.hashlib.sha256(scenarios.source("map2-dyn").read_bytes()).hexdigest()[:16]
-    assert shipped != sweeps.LEGACY_SCENE_SHA["map2-dyn"] and sweeps.scene_sha("map2-dyn-70") == shipped
-    current = write_rows(tmp_path / "new.jsonl", [old_row(**query, scene_sha=shipped)])
+    assert sweeps.scene_sha("map2-dyn-70") == shipped
+    current = write_rows(tmp_path / "new.jsonl", [made_row(**query, scene_sha=shipped)])
     assert len(sweeps.run_sweep([query], current, STATIC, 60.0, run=False)) == 1
-    # static rows without a version are the shipped files' (those were not regenerated)
-    assert sweeps.read_rows(write_rows(tmp_path / "s.jsonl", [old_row()]))[0]["scene_sha"] == \
-        sweeps.scene_sha("map1")
 
 
 @pytest.mark.parametrize("run", [False, True], ids=["report-only", "run"])
@@ -94,7 +101,7 @@ def test_rows_of_other_settings_are_refused(tmp_path, change, run):
     """Neither tabulated under another command's header nor taken as done for it."""
     from agents.policy import SHIPPED
 
-    results = write_rows(tmp_path / "r.jsonl", [old_row()])  # made with STATIC, 60 s, no settings, forward
+    results = write_rows(tmp_path / "r.jsonl", [made_row()])  # made with STATIC, 60 s, no settings, forward
     checkpoint, time_limit, settings, reverse = STATIC, 60.0, {}, False  # each case changes one of these
     if change == "time limit":
         time_limit = 30.0
@@ -134,8 +141,7 @@ def test_the_resume_key_holds_what_made_the_row(tmp_path, monkeypatch):
 
 def test_rows_made_before_a_default_changed_are_refused(tmp_path, monkeypatch):
     """A row records its planner's settings in full: when a default changes in the code, the rows
-    of before are another setting's (refused, not silently mixed with the new ones); a row from
-    before rows recorded it is read as made with today's defaults."""
+    of before are another setting's (refused, not silently mixed with the new ones)."""
     from planners import rrt
 
     monkeypatch.setattr(sweeps, "plan", lambda problem, planner, policy, **settings: fake_result())
@@ -145,28 +151,21 @@ def test_rows_made_before_a_default_changed_are_refused(tmp_path, monkeypatch):
     monkeypatch.setattr(rrt.RRTSettings, "__init__", _with_default(rrt.RRTSettings.__init__, goal_bias=0.3))
     with pytest.raises(sweeps.ResultsError, match="a default in the code changed"):
         sweeps.run_sweep([QUERY], results, None, 60.0)
-    monkeypatch.undo()
-    legacy = {k: v for k, v in row.items() if k != "planner_sha"}
-    write_rows(results, [legacy])
-    monkeypatch.setattr(sweeps, "plan", lambda *a, **k: pytest.fail("a done query was planned again"))
-    assert sweeps.run_sweep([QUERY], results, None, 60.0)[0]["runtime_s"] == row["runtime_s"]
 
 
-def test_a_setting_added_later_and_left_off_keeps_the_shipped_rows_valid():
-    """The shipped results were made before ``node_speed`` existed: left at its off value it is not
-    in planner_sha, so every shipped row that records a sha still matches the code's defaults
-    (reproduce.py would otherwise call them all stale); set, it is another setting."""
+def test_every_committed_row_was_made_with_the_codes_planner_defaults():
+    """Else reproduce.py calls its file stale: a default changed in the code (or a settings field
+    added) changes every row's planner_sha. A setting given at its default is no other setting."""
     assert sweeps.planner_sha("rrt", {"node_speed": None}) == sweeps.planner_sha("rrt", {})
     assert sweeps.planner_sha("rrt", {"node_speed": 0.5}) != sweeps.planner_sha("rrt", {})
     checked = 0
-    for path in sorted((BENCHMARKS / "results").glob("*.jsonl")):
-        for line in path.read_text().splitlines():
-            row = json.loads(line)
-            if row.get("planner_sha") is not None:
-                own = sweeps.own_settings(row["planner"], row["settings"])  # a sweep of rrt and astar: rrt's only
-                assert row["planner_sha"] == sweeps.planner_sha(row["planner"], own), path.name
-                checked += 1
-    assert checked > 1000
+    for path in sorted((BENCHMARKS / "results").rglob("*.jsonl")):
+        for row in sweeps.read_rows(path):
+            own = sweeps.own_settings(row["planner"], row["settings"])  # a sweep of rrt and astar: rrt's only
+            assert row["planner_sha"] == sweeps.planner_sha(row["planner"], own), path.name
+            assert row["scene_sha"] == sweeps.scene_sha(row["scene"]), path.name
+            checked += 1
+    assert checked > 10_000
 
 
 def _with_default(init, **defaults):
@@ -194,7 +193,7 @@ def test_a_setting_goes_to_the_planners_that_have_it(tmp_path, monkeypatch):
 
 def test_a_torn_last_line_is_dropped_with_a_warning(tmp_path, capsys):
     other = {**QUERY, "seed": 1}
-    results = write_rows(tmp_path / "r.jsonl", [old_row()], tail=json.dumps(old_row(seed=1))[:40])
+    results = write_rows(tmp_path / "r.jsonl", [made_row()], tail=json.dumps(made_row(seed=1))[:40])
     assert [r["seed"] for r in sweeps.run_sweep([QUERY, other], results, STATIC, 60.0, run=False)] == [0]
     assert f"warning: {results}, line 2: dropped a torn last line" in capsys.readouterr().err
     assert results.read_text().count("\n") == 1  # reading alone leaves the file as it is
@@ -203,7 +202,7 @@ def test_a_torn_last_line_is_dropped_with_a_warning(tmp_path, capsys):
 def test_a_resumed_sweep_cuts_the_torn_line_before_appending(tmp_path, monkeypatch):
     monkeypatch.setattr(sweeps, "plan", lambda *args, **kwargs: fake_result())
     other = {**QUERY, "seed": 1}
-    results = write_rows(tmp_path / "r.jsonl", [old_row()], tail=json.dumps(old_row(seed=1))[:40])
+    results = write_rows(tmp_path / "r.jsonl", [made_row()], tail=json.dumps(made_row(seed=1))[:40])
     rows = sweeps.run_sweep([QUERY, other], results, STATIC, 60.0)
     assert [r["seed"] for r in rows] == [0, 1] and rows[1]["message"] == "fake"
     assert [json.loads(line)["seed"] for line in results.read_text().splitlines()] == [0, 1]
@@ -213,14 +212,14 @@ def test_a_complete_last_row_without_its_newline_is_kept(tmp_path, monkeypatch):
     """... and the next row goes on a line of its own."""
     monkeypatch.setattr(sweeps, "plan", lambda *args, **kwargs: fake_result())
     results = tmp_path / "r.jsonl"
-    results.write_text(json.dumps(old_row()))  # no newline
+    results.write_text(json.dumps(made_row()))  # no newline
     assert len(sweeps.run_sweep([QUERY, {**QUERY, "seed": 1}], results, STATIC, 60.0)) == 2
     assert [json.loads(line)["seed"] for line in results.read_text().splitlines()] == [0, 1]
 
 
 def test_a_torn_line_inside_the_file_is_an_error_naming_file_and_line(tmp_path):
     torn = '{"planner": "rr\n'
-    results = write_rows(tmp_path / "r.jsonl", [old_row()], tail=torn + json.dumps(old_row(seed=1)) + "\n")
+    results = write_rows(tmp_path / "r.jsonl", [made_row()], tail=torn + json.dumps(made_row(seed=1)) + "\n")
     with pytest.raises(sweeps.ResultsError,
                        match=rf"^{re.escape(str(results))}, line 2: not a JSON row, and not the last"):
         sweeps.run_sweep([QUERY], results, STATIC, 60.0, run=False)
@@ -246,7 +245,7 @@ def test_the_tuning_benchmark_tabulates_each_variants_own_file(tmp_path):
 
     def rows(settings):
         made = {**sweeps.made_with(DYNAMIC, 60.0, settings), "scene_sha": sweeps.scene_sha("map1")}
-        return [old_row(task=0, **made), old_row(task=1, **{**made, "success": False})]
+        return [made_row(task=0, **made), made_row(task=1, **{**made, "success": False})]
 
     flags = ("--report-only", "--tasks", "2", "--repeats", "1", "--results", str(tmp_path), "--out",
              str(tmp_path / "B.md"))
@@ -263,18 +262,18 @@ def test_the_tuning_benchmark_tabulates_each_variants_own_file(tmp_path):
     assert out.returncode != 0 and "other settings" in out.stderr
 
 
-def test_a_table_names_the_policy_its_polamp_rows_steered_with():
+def test_a_table_names_the_policy_its_polamp_rows_steered_with(report):
     import hashlib
 
     from agents.policy import DYNAMIC, STATIC
 
     sha = hashlib.sha256(DYNAMIC.read_bytes()).hexdigest()[:16]
-    assert sweeps.policy_note([{"planner": "rrt-dwa"}, {"planner": "rrt"}], None) == (
+    assert report.policy_note([{"planner": "rrt-dwa"}, {"planner": "rrt"}], None) == (
         f" Policy: `agents/checkpoints/{DYNAMIC.name}` (sha256 {sha}).")
-    assert hashlib.sha256(STATIC.read_bytes()).hexdigest()[:16] in sweeps.policy_note([{"planner": "astar"}], STATIC)
-    assert sweeps.policy_note([{"planner": "rrt-dwa"}, {"planner": "astar-cmp"}], None) == ""  # no policy steers
+    assert hashlib.sha256(STATIC.read_bytes()).hexdigest()[:16] in report.policy_note([{"planner": "astar"}], STATIC)
+    assert report.policy_note([{"planner": "rrt-dwa"}, {"planner": "astar-cmp"}], None) == ""  # no policy steers
     static = hashlib.sha256(STATIC.read_bytes()).hexdigest()[:16]
-    assert sweeps.policy_note([{"planner": "rrt"}], None, STATIC) == (
+    assert report.policy_note([{"planner": "rrt"}], None, STATIC) == (
         f" Policy: `agents/checkpoints/{DYNAMIC.name}` (sha256 {sha}); stop policy "
         f"`agents/checkpoints/{STATIC.name}` (sha256 {static}).")
 
@@ -287,9 +286,9 @@ def test_the_reverse_table_counts_gear_changes_and_splits_by_forward_feasibility
 
     made = {**sweeps.made_with(None, 20.0, reverse=True), "scene_sha": sweeps.scene_sha("lot-stalls")}
     query = {"planner": "astar-cmp", "scene": "lot-stalls", "seed": 0}
-    write_rows(tmp_path / "r.jsonl", [old_row(**query, task=0, gear_changes=1, **made),
-                                      old_row(**query, task=1, gear_changes=3, **made),
-                                      old_row(**query, task=2, success=False, gear_changes=0, **made)])
+    write_rows(tmp_path / "r.jsonl", [made_row(**query, task=0, gear_changes=1, **made),
+                                      made_row(**query, task=1, gear_changes=3, **made),
+                                      made_row(**query, task=2, success=False, gear_changes=0, **made)])
     out = subprocess.run([sys.executable, str(BENCHMARKS / "static_maps.py"), "--planners", "astar-cmp", "--maps",
                           "lot-stalls", "--reverse", "--tasks", "3", "--time-limit", "20", "--report-only",
                           "--results", str(tmp_path / "r.jsonl"), "--out", str(tmp_path / "B.md")],
