@@ -1,9 +1,9 @@
-"""What can be solved on ``lot-stalls`` before the planners learn reverse gear (issue 13)?
+"""What can be solved on ``lot-stalls`` before the planners learn reverse gear?
 
     NUMBA_NUM_THREADS=1 python benchmarks/lot_stalls.py [--time-limit 20]
 
 Per task: whether a forward-only path exists at all (``planners.lattice.forward_path_exists``,
-geometry only, as benchmarks/forward_feasibility.py does for Map1-3), and A*-CMP (the classical
+geometry only, as benchmarks/results/forward_feasibility.json records for Map1-3), and A*-CMP (the classical
 lattice, no policy, default settings, untuned) forward-only and with the env's ``reverse: True``
 (its accelerations then drive v below 0), each plan checked by the independent verifier. Writes
 benchmarks/results/lot_stalls.json (a rerun skips what is there) and prints the success per kind.

@@ -27,9 +27,9 @@ PLANNERS = (("rrt", "POLAMP-RRT"), ("astar", "POLAMP-A*"), ("astar-cmp", "A*-CMP
 # randomised: --repeats seeds per task (the others once)
 SEEDED = ("rrt", "rrt-es", "rrt-dwa", "rl-rrt", "sst", "rrtx-dubins")
 DEFAULT = ("rrt", "astar")
-# per selection of scenes: the caption's targets, and the script that found which tasks a forward path solves
+# per selection of scenes: the caption's targets, and the file that says which tasks a forward path solves
 TARGETS = {MAPS: "SR >= 95 % on every map, median runtime <= 2 s", ("lot-stalls",): "SR >= 90 %"}
-FEASIBILITY = {MAPS: "forward_feasibility.py", ("lot-stalls",): "lot_stalls.py"}
+FEASIBILITY = {MAPS: "results/forward_feasibility.json", ("lot-stalls",): "lot_stalls.py"}
 RESULTS = ROOT / "benchmarks" / "results" / "static_maps.jsonl"
 
 
@@ -76,8 +76,8 @@ def cmp_note(rows: list[dict]) -> str:
 
 def forward_feasible() -> dict[str, bool]:
     """Whether a forward path exists, per "scene/task": Map1-3's from
-    ``benchmarks/forward_feasibility.py``, lot-stalls' from ``benchmarks/lot_stalls.py`` (what
-    has been checked so far; a task not in them is left out)."""
+    ``benchmarks/results/forward_feasibility.json`` (BENCHMARKS.md says what made it), lot-stalls'
+    from ``benchmarks/lot_stalls.py`` (what has been checked so far; a task not in them is left out)."""
     results = ROOT / "benchmarks" / "results"
     maps, lot = results / "forward_feasibility.json", results / "lot_stalls.json"
     known = {k: v["feasible"] for k, v in json.loads(maps.read_text()).items()} if maps.exists() else {}
