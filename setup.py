@@ -27,6 +27,8 @@ setup(
     package_data={"polamp_env": ["data/*.npz"],
                   "scenarios": ["data/*.json", "data/*.json.gz", "data/**/*.json", "data/**/*.json.gz"],
                   "agents": ["checkpoints/*.zip", "checkpoints/*.json", "checkpoints/*.md"]},
+    # resume points (campaign/, *-latest) stay in the repository for the next training run, out of the wheel
+    exclude_package_data={"agents": ["checkpoints/campaign/*", "checkpoints/*-latest.*"]},
     install_requires=[
         "numpy>=1.24",
         "gymnasium>=1.0,<2",
