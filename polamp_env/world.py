@@ -15,6 +15,7 @@ import pymunk
 
 _ROBOT, _STATIC, _NPC = 0b001, 0b010, 0b100
 BORDER_THICKNESS = 5.0  # m, outside the map: deep enough that no step jumps across it
+PARKED = (-1.0e6, -1.0e6)  # where NPCs far from the robot wait: outside every map
 
 
 class World:
@@ -52,6 +53,7 @@ class World:
             shape.filter = pymunk.ShapeFilter(categories=_NPC)
             self.space.add(body, shape)
             self.npc_bodies.append(body)
+        self._parked = np.zeros(n_npcs, dtype=bool)
         self.robot_body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self.robot_shape = pymunk.Poly.create_box(self.robot_body, robot_size)
         self._robot_filters = {True: pymunk.ShapeFilter(categories=_ROBOT, mask=_STATIC | _NPC),
@@ -71,10 +73,22 @@ class World:
         shape.filter = shape_filter
         return shape
 
-    def place_npcs(self, centers: np.ndarray) -> None:
-        """Move the NPC bodies to body-centre poses ``(n, 3)``."""
-        for body, (x, y, theta) in zip(self.npc_bodies, centers.tolist()):
-            self._place(body, x, y, theta)
+    def place_npcs(self, centers: np.ndarray, near: tuple[float, float, float] | None = None) -> None:
+        """Move the NPC bodies to body-centre poses ``(n, 3)``. With ``near`` = (x, y, radius), a car
+        farther than ``radius`` from (x, y) waits far outside the map instead: there it cannot touch
+        the robot, and leaving it there spares pymunk a reindex each step."""
+        if near is None:
+            for body, (x, y, theta) in zip(self.npc_bodies, centers.tolist()):
+                self._place(body, x, y, theta)
+            self._parked[:] = False
+            return
+        close = np.hypot(centers[:, 0] - near[0], centers[:, 1] - near[1]) < near[2]
+        for i in np.flatnonzero(close | ~self._parked).tolist():
+            if close[i]:
+                self._place(self.npc_bodies[i], *centers[i].tolist())
+            else:
+                self._place(self.npc_bodies[i], *PARKED, 0.0)
+        self._parked = ~close
 
     def place_robot(self, center) -> None:
         """Move the robot's body to the body-centre pose (x, y, theta)."""

@@ -116,6 +116,8 @@ class PolampParkingEnv(AbstractEnv):
         if getattr(self, "_world_key", None) != key:
             self._world_key = key
             self._world = World(size, boxes, n_npcs, car, car, self.config["border"], polygons)
+            # the same obstacles for the core's lidar kernel, which casts the beams (pymunk collides)
+            self._packed = core.pack_scenes([boxes], [size], bool(self.config["border"]), polygons=[polygons])
         return self._world
 
     def _is_free(self, world: World, state: np.ndarray, npcs: bool = True) -> bool:
@@ -160,6 +162,7 @@ class PolampParkingEnv(AbstractEnv):
         self._distance = self._goal_distance()
         self._rho = core.progress_distance(self.state, self.goal, self.shaping)
         self._last_ranges = np.zeros(len(self.obs_spec.offsets))
+        self._touch_radius = 2.0 * math.hypot(self.car.length / 2, self.car.width / 2) + 0.5
         self._step_facts = None  # what the last step did, for the reward, termination and info hooks
 
     def _check_pose(self, state: np.ndarray, what: str) -> None:
@@ -212,9 +215,10 @@ class PolampParkingEnv(AbstractEnv):
         self.steps += 1
         self.time = self.steps * self.limits.dt
         self.trajectory.append(self.state.copy())
-        if len(self.traffic):
-            self.world.place_npcs(self._npc_poses(self.steps))
-        self.world.place_robot(self._center())
+        center = self._center()
+        if len(self.traffic):  # only the cars that can touch the robot: both bodies' radii apart
+            self.world.place_npcs(self._npc_poses(self.steps), (center[0], center[1], self._touch_radius))
+        self.world.place_robot(center)
         collided = self.world.robot_collides()
         self._distance = self._goal_distance()
         last_rho, self._rho = self._rho, core.progress_distance(self.state, self.goal, self.shaping)
@@ -268,22 +272,21 @@ class PolampParkingEnv(AbstractEnv):
         return self.state[2] + self.obs_spec.offsets
 
     def lidar_ranges(self) -> np.ndarray:
-        """Metres to the first obstacle along each beam, cast from the body centre."""
-        return self.world.lidar(self._center()[:2], self.lidar_angles(), self.obs_spec.max_range)
+        """Metres to the first obstacle along each beam, cast from the body centre (for drawing:
+        the observation's own beams, without advancing its deltas channel)."""
+        obs = self._observe(self._last_ranges.copy())
+        return obs[:len(self.obs_spec.offsets)].astype(np.float64) * self.obs_spec.max_range
 
     def observation(self) -> np.ndarray:
-        """The observation now: pymunk casts the beams, ``core.assemble_into`` does the rest."""
-        ranges = self.lidar_ranges()
-        ahead = np.empty((len(self.obs_spec.predict), len(ranges)))
-        if len(self.obs_spec.predict):
-            for j, k in enumerate(self.obs_spec.predict.tolist()):  # the NPCs where they will be, the robot here
-                self.world.place_npcs(self._npc_poses(self.steps + k))
-                ahead[j] = self.lidar_ranges()
-            self.world.place_npcs(self._npc_poses(self.steps))
+        """The observation now, in one call of the core (``core.observe``): the beams against the
+        boxes, the border and the NPCs now and where they will be (the core's exact ray-rectangle
+        kernel; tests hold it to shapely's ray casts), and every feature."""
+        return self._observe(self._last_ranges)
+
+    def _observe(self, last: np.ndarray) -> np.ndarray:
         obs = np.empty(core.obs_size(self.obs_spec), dtype=np.float32)
-        core.assemble_into(ranges, ahead, self.state, self.goal, self.start_heading, self.control, self.npc_table,
-                           self.steps, len(self.traffic), self.params, self.obs_spec, obs, self._last_ranges,
-                           self.steps == 0)
+        core.observe(self.state, self.goal, self.start_heading, self.control, self._packed, 0, self.npc_table,
+                     self.steps, len(self.traffic), self.params, self.obs_spec, obs, last, self.steps == 0)
         return obs
 
     # ----------------------------------------------------------------- rendering
