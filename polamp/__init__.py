@@ -1,4 +1,5 @@
-"""polamp: the command line on top of polamp_env, scenarios, agents and planners.
+"""polamp: the command line and the planning sweeps' engine (``polamp.sweeps``) on top of
+polamp_env, scenarios, agents and planners.
 
 The paper: B. Angulo, A. Panov and K. Yakovlev, "Policy Optimization to Learn Adaptive
 Motion Primitives in Path Planning With Dynamic Obstacles", IEEE Robotics and Automation
