@@ -10,8 +10,12 @@ loads the network weights strictly; the optimiser starts fresh. Full checkpoints
 A checkpoint also says which env it was trained in: the model attribute ``polamp_env_config``
 (the run's overrides of ``polamp_env.config.POLICY_KEYS``, e.g. the predictive lidar), which
 SB3's ``save`` writes into the zip's attributes and ``PPO.load`` restores. Planners read it
-(:func:`trained_env_config`) to observe as the policy was taught to; a checkpoint without it
-was trained on the defaults, or predates the attribute.
+through :func:`trained_env` (checked against the policy's spaces) to observe as the policy was
+taught to; a checkpoint without it was trained on the defaults, or predates the attribute.
+
+This module is a checkpoint's one home: loading (:func:`load_policy`), the weights-only format,
+the env it was trained in (:func:`trained_env`), its algorithm (:func:`algo_of`) and the spaces
+check (:func:`check_spaces`). The planners call it once per policy (``planners.policy``).
 
 DDPG checkpoints (the paper's RL-RRT baseline, ``polamp train --algo ddpg``) load the same way,
 full (``DDPG.load``) or weights only: the algorithm is read from the zip's saved policy class
@@ -24,6 +28,7 @@ from __future__ import annotations
 import json
 import zipfile
 from pathlib import Path
+from types import SimpleNamespace
 
 import gymnasium as gym
 import numpy as np
@@ -34,7 +39,7 @@ from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.td3.policies import TD3Policy
 
-from polamp_env.config import policy_config
+from polamp_env.config import FEATURES, ConfigError, default_config, policy_config, resolve, spaces
 
 CHECKPOINTS = Path(__file__).parent / "checkpoints"
 SHIPPED = CHECKPOINTS / "polamp_ppo.zip"  # the empty stage (96 % at 0.3 m): the steer in open space
@@ -202,3 +207,46 @@ def check_spaces(model, observation_space: gym.spaces.Box | None, action_space: 
                                                and np.allclose(got.high, expected.high)):
             raise CheckpointError(f"{name}: its {what} space {got} does not match the env's {expected} "
                                   f"(shape {got.shape} vs {expected.shape})")
+
+
+def trained_env(recorded: dict | None, obs: gym.Space, act: gym.Space) -> dict:
+    """The env options a policy observing ``obs`` and acting in ``act`` was trained with: the
+    ones its checkpoint records (``recorded``, :func:`trained_env_config`), checked against its
+    spaces; for an older checkpoint (``recorded`` None), the ones its spaces reveal: the
+    lidar's deltas (the observation is 2 x beams + 10 long) and reverse driving (its speed
+    feature's lower bound is v_min / v_max < 0). A policy of some other env (a PPO zip of
+    CartPole, say) is refused (CheckpointError), naming its spaces and the env's."""
+    if recorded is not None:
+        try:
+            expected = spaces(resolve(default_config(), recorded))
+        except ConfigError as exc:
+            raise CheckpointError(f"the policy's recorded env config {recorded} is unusable: {exc}") from exc
+        try:
+            check_spaces(SimpleNamespace(observation_space=obs, action_space=act), *expected,
+                         f"the policy recording env config {recorded}")
+        except CheckpointError as exc:
+            raise CheckpointError(f"{exc}: its checkpoint is inconsistent") from exc
+        return dict(recorded)
+    defaults = default_config()
+    beams = int(defaults["lidar"]["beams"])
+    plain, deltas = beams + len(FEATURES), 2 * beams + len(FEATURES)
+    if not (isinstance(obs, gym.spaces.Box) and obs.shape in ((plain,), (deltas,))
+            and isinstance(act, gym.spaces.Box) and act.shape == (2,)):
+        raise CheckpointError(
+            f"not a polamp-parking-v0 policy: it observes {_space(obs)} and acts in {_space(act)}, where the env's "
+            f"observation is a Box of {plain} ({beams} lidar ranges and {len(FEATURES)} features; {deltas} with the "
+            "lidar's deltas) and its action a Box(2) (acceleration, steering rate). Other layouts (the predictive "
+            "lidar's, the nearest cars') are known only from the env config a checkpoint records; `polamp ship` "
+            "records a run's in the file it ships")
+    config: dict = {}
+    if obs.shape == (deltas,):
+        config["lidar"] = {"deltas": True}
+    low = float(obs.low[beams + FEATURES.index("v")])
+    if low < 0:
+        config.update(reverse=True, reverse_speed=-low * defaults["limits"]["v_max"])
+    return config
+
+
+def _space(space) -> str:
+    """A space in a few characters: a Box by its shape (its bounds would print two arrays)."""
+    return f"Box{space.shape}" if isinstance(space, gym.spaces.Box) else str(space)

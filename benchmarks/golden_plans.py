@@ -54,7 +54,7 @@ QUERIES = [
 def run_query(scene: str, task: int, planner: str, settings: dict, reverse: bool) -> dict:
     """Plan one golden query as ``polamp plan`` would and return its digest and headline."""
     from agents import policy as shipped
-    from planners import Problem, plan, policy_net, problem_config
+    from planners import plan, policy_net, prepare
 
     steered = planner in ("rrt", "astar", "rrt+wait", "astar+wait")
     policy = stop = None
@@ -64,8 +64,7 @@ def run_query(scene: str, task: int, planner: str, settings: dict, reverse: bool
         policy, stop = policy_net(shipped.REVERSE), policy_net(shipped.LOTS)
     elif steered:
         policy = policy_net(None)
-    config = problem_config(planner, policy, reverse)
-    problem = Problem.from_scene(scene, task, config=config)
+    problem = prepare(planner, scene, task, policy, reverse=reverse).problem
     extra = {"stop_policy": stop} if stop is not None and "node_speed" in settings else {}
     result = plan(problem, planner, policy, time_limit=FAR, **settings, **extra)
     digest = hashlib.sha256(np.ascontiguousarray(result.trajectory, dtype=np.float64).tobytes())

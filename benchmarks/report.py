@@ -11,7 +11,7 @@ import platform
 import time
 from pathlib import Path
 
-from planners import steers_with_policy
+from planners import PLANNERS
 from polamp.sweeps import checkpoint_id, checkpoint_path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,7 +50,7 @@ def policy_note(rows: list[dict], checkpoint: str | Path | None, stop_checkpoint
     """A caption's sentence naming the policy that the table's POLAMP rows steered with (its
     file and sha256) and their stop policy if they had one, or nothing when no planner of
     ``rows`` steers with one."""
-    if not any(steers_with_policy(r["planner"]) for r in rows):
+    if not any(PLANNERS[r["planner"]].steers_with_policy for r in rows):
         return ""
     stops = "" if stop_checkpoint is None else (f"; stop policy `{shown(checkpoint_path(stop_checkpoint))}` "
                                                  f"(sha256 {checkpoint_id(stop_checkpoint)})")

@@ -39,7 +39,7 @@ import ddpg_table
 import dynamic_maps
 import paper
 import static_maps
-from planners import steers_with_policy
+from planners import PLANNERS
 from polamp.sweeps import (
     DEFAULT_TIME_LIMIT,
     ResultsError,
@@ -175,7 +175,7 @@ def check(sweep: Sweep, path: Path) -> list[str]:
                       ("reverse", sweep.reverse)):
         # a classical baseline's rows hold the checkpoint default of their day, which changes nothing
         other = sorted({str(r.get(key)) for r in rows
-                        if r.get(key) != want and (key != "checkpoint" or steers_with_policy(r["planner"]))})
+                        if r.get(key) != want and (key != "checkpoint" or PLANNERS[r["planner"]].steers_with_policy)})
         if other:
             problems.append(f"rows with {key} {', '.join(other)} (this sweep: {want})")
     stale = sorted({r["scene"] for r in rows if r["scene_sha"] != scene_sha(r["scene"])})

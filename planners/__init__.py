@@ -3,6 +3,12 @@
     from planners import Problem, plan
     result = plan(Problem.from_scene("map2-dyn-20", 0), "rrt", seed=0)
 
+    query = prepare("rrt", "map2-dyn-20", 0)  # everything checked, nothing planned yet
+    result = query.run(seed=0)
+
+What each planner can do is declared once, in ``planners.registry``; the paper's baselines live in
+``planners.baselines``.
+
 The names below load on first use, so that ``import planners.verify`` (the independent
 verifier) does not pull in the simulator, the steer and torch.
 """
@@ -12,12 +18,11 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {
-    "plan": "planners.api", "settings_for": "planners.api", "PLANNERS": "planners.api", "WAIT": "planners.api",
-    "uses_policy": "planners.api", "check_policy": "planners.api", "check_reverse": "planners.api",
-    "check_stop_policy": "planners.api", "STOPPING": "planners.api",
-    "steers_with_policy": "planners.api", "problem_config": "planners.api",
+    "plan": "planners.api", "prepare": "planners.api", "Query": "planners.api",
+    "PLANNERS": "planners.registry", "PlannerSpec": "planners.registry", "planner": "planners.registry",
+    "settings_for": "planners.registry", "WAIT": "planners.registry",
     "Problem": "planners.problem", "PlanningError": "planners.problem", "PlanResult": "planners.result",
-    "policy_net": "planners.search", "env_config_for": "planners.search", "planning_config": "planners.search",
+    "policy_net": "planners.policy", "env_config_for": "planners.policy", "planning_config": "planners.policy",
 }
 __all__ = list(_EXPORTS)
 

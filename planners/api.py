@@ -1,168 +1,147 @@
-"""One entry point for every planner: ``plan(problem, "rrt")``.
+"""One entry point for every planner: ``plan(problem, "rrt")``, and the one function that turns
+what a caller names into a query a search can take (``prepare``).
 
-The CLI, the benchmarks and the notebooks name a planner rather than import its class, so
-they all get the same variants ("+wait") and the same checks: an unknown planner or setting
-is a PlanningError that lists the valid ones (not a TypeError from a dataclass), and a bad
-value is refused before the search starts (see ``SearchSettings.check``).
+The CLI, the sweeps and the notebooks name a planner rather than import its class, so they all
+get the same variants ("+wait") and the same checks, all made before the search starts: an
+unknown planner or setting is a PlanningError that lists the valid ones, a bad value is refused
+(``SearchSettings.check``), and so are a policy of the wrong algorithm, reverse gear for a
+planner that drives forward only, a policy of the other gear, and a stop policy where it cannot
+serve. What a planner can do is read from its declaration (``planners.registry``).
 """
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import dataclass, replace
+from pathlib import Path
 
-from planners.astar import POLAMPAStar
-from planners.astar_cmp import AStarCMP
-from planners.ompl_support import OMPLPlanner
+from planners.policy import PolicyLike, check_stop_pair, planning_config, policy_net
 from planners.problem import PlanningError, Problem
+from planners.registry import PLANNERS, PlannerSpec, planner
 from planners.result import PlanResult
-from planners.rl_rrt import RLRRT
-from planners.rrt import POLAMPRRT
-from planners.rrt_baselines import RRTDWA, RRTES
-from planners.rrtx_dubins import RRTXDubins
-from planners.search import (
-    PolicyLike,
-    Search,
-    SearchSettings,
-    Steer,
-    check_algo,
-    check_node_speed,
-    env_config_for,
-    planning_config,
-)
-from planners.sst import SST
+from planners.search import PlannerSettings, Steer, check_node_speed
 from planners.steer import PolicyNet
-
-WAIT = 2.0  # s: how long the "+wait" forms stand still before a steer, unless told otherwise
-
-# name: (search, settings that name implies). The "+wait" forms may stop and stand among
-# moving cars (``SearchSettings.wait``; not in the paper, whose planners are "rrt" and "astar").
-# "astar-cmp" is the paper's A*-CMP baseline: it drives its own primitives (no policy, no steer);
-# "rrt-es" and "rrt-dwa" are its RRT-ES and RRT-DWA: POLAMP-RRT with a classical controller as
-# its steer (they refuse a policy and a steer); "sst" and "rrtx-dubins" are its SST* and
-# RRTX-Dubins, OMPL's planners with the car model (they too refuse a policy; OMPL is the "ompl" extra);
-# "rl-rrt" is its RL-RRT: POLAMP-RRT's search steered by a DDPG policy (it takes only DDPG policies,
-# the POLAMP planners only PPO ones)
-PLANNERS: dict[str, tuple[type[Search] | type[AStarCMP] | type[OMPLPlanner], dict]] = {
-    "rrt": (POLAMPRRT, {}),
-    "astar": (POLAMPAStar, {}),
-    "rrt+wait": (POLAMPRRT, {"wait": WAIT}),
-    "astar+wait": (POLAMPAStar, {"wait": WAIT}),
-    "astar-cmp": (AStarCMP, {}),
-    "rrt-es": (RRTES, {}),
-    "rrt-dwa": (RRTDWA, {}),
-    "rl-rrt": (RLRRT, {}),
-    "sst": (SST, {}),
-    "rrtx-dubins": (RRTXDubins, {}),
-}
+from scenarios.scene import Scene
 
 
-# the planners that can drive backwards when the problem's config has reverse: True: A*-CMP (its
-# braking primitives go on below v = 0) and those steered by a policy trained with reverse gear.
-# The classical steers (exponential stabilisation, DWA) and the OMPL baselines drive forward only
-REVERSING = ("rrt", "astar", "rrt+wait", "astar+wait", "astar-cmp", "rl-rrt")
+@dataclass(frozen=True, eq=False)
+class Query:
+    """A checked query: the planner, its settings, the policies it steers with (None where it
+    takes none, or ``steer`` stands in for the policy) and the problem as its policy observes it
+    (None where ``prepare`` was given no scene: the sweeps check each planner before any query)."""
+
+    planner: PlannerSpec
+    settings: PlannerSettings
+    policy: PolicyNet | None
+    stop_policy: PolicyNet | None
+    problem: Problem | None
+    steer: Steer | None = None
+
+    def search(self, **changes):
+        """The planner's search on the problem, with ``changes`` to the settings (seed, time_limit)."""
+        settings = replace(self.settings, **changes) if changes else self.settings
+        stops = {} if self.stop_policy is None else {"stop_policy": self.stop_policy}
+        return self.planner.search(self.problem, self.policy, settings, steer=self.steer, **stops)
+
+    def run(self, **changes) -> PlanResult:
+        """Plan the query (``changes`` as for ``search``)."""
+        return self.search(**changes).plan()
 
 
-# the planners that take a stop policy (``plan(..., stop_policy=...)``): POLAMP's own, which steer
-# every extension a second time with it, to a stop
-STOPPING = ("rrt", "astar", "rrt+wait", "astar+wait")
+def prepare(name: str, where: Problem | Scene | str | None = None, task: int = 0, policy: PolicyLike = None,
+            stop_policy: PolicyLike = None, reverse: bool = False, steer: Steer | None = None,
+            **settings) -> Query:
+    """The query of planner ``name`` on ``where`` (a Problem, or a scene or its name with ``task``),
+    everything that can be refused refused now, before any search: the settings, reverse gear
+    (``reverse``: a scene's problem is built with reverse: True), the policy and the stop policy.
 
-
-def check_stop_policy(planner: str, stop_policy: PolicyLike, settings: SearchSettings) -> None:
-    """Refuse a stop policy for a planner without stops (``STOPPING``) or without node_speed."""
-    if stop_policy is None:
-        return
-    if planner not in STOPPING:
-        raise PlanningError(f"{planner} takes no stop policy; {', '.join(STOPPING)} do (with node_speed)")
-    check_node_speed(settings)
-
-
-def check_reverse(planner: str) -> None:
-    """Refuse reverse gear for a planner that cannot use it (``REVERSING``)."""
-    if planner not in REVERSING:
-        raise PlanningError(f"{planner} drives forward only; reverse gear is planned by {', '.join(REVERSING)} "
+    ``policy`` as for ``plan``: loaded once here, its algorithm checked and its gear (a Problem's own,
+    or ``reverse``); a scene's problem is built with the env options it was trained in, a Problem is
+    observed as the policy was trained (``Problem.for_policy``). A planner with its own controller refuses a
+    policy; A*-CMP ignores one. ``steer`` stands in for the policy (the search checks it)."""
+    spec = planner(name)
+    checked = spec.make_settings(**settings)
+    if reverse and not spec.reverses:
+        raise PlanningError(f"{name} drives forward only; reverse gear is planned by {', '.join(_reversing())} "
                             "(the policy planners with a reverse-trained policy)")
+    net = _policy(spec, policy, steer)
+    stop = None
+    if stop_policy is not None:
+        if not spec.stops:
+            raise PlanningError(f"{name} takes no stop policy; {', '.join(_stopping())} do (with node_speed)")
+        check_node_speed(checked)
+        stop = policy_net(stop_policy)
+        spec.check_algo(stop)
+    problem = where if isinstance(where, Problem) else None
+    if problem is not None:
+        reverse = problem.limits.v_min < 0
+    config = {"reverse": True} if reverse else None
+    if net is not None:
+        try:  # the gear, before the steer would refuse it
+            config = planning_config(net, reverse)
+        except PlanningError as exc:
+            raise PlanningError(f"{_named(policy)}: {exc}") from exc
+    if problem is not None and net is not None:
+        problem = problem.for_policy(config)
+    elif where is not None and problem is None:
+        problem = Problem.from_scene(where, task, config=config)
+    if stop is not None and problem is not None:
+        check_stop_pair(problem, stop)
+    elif stop is not None:
+        planning_config(stop, reverse)
+    return Query(spec, checked, net, stop, problem, steer)
 
 
-def problem_config(planner: str, policy: PolicyNet | None, reverse: bool = False) -> dict | None:
-    """The env options to build a problem with for the named planner: a policy planner's are its
-    policy's, refused if the policy was trained for the other gear (``planning_config``); A*-CMP
-    ignores the policy it is handed, so its gear is ``reverse``'s; a planner given no policy plans
-    with the defaults. The CLI and the sweeps build their problems with it, so that they agree."""
-    if reverse:
-        check_reverse(planner)
-    if policy is None:
-        return {"reverse": True} if reverse else None
-    if steers_with_policy(planner):
-        return planning_config(policy, reverse)
-    config = env_config_for(policy)
-    return config if bool(config.get("reverse", False)) == reverse else {**config, "reverse": reverse}
+def _policy(spec: PlannerSpec, policy: PolicyLike, steer: Steer | None) -> PolicyNet | None:
+    """``policy`` as ``spec``'s planner steers with it: loaded and of its algorithm, None for a
+    planner that ignores it or where ``steer`` stands in."""
+    if not spec.takes_policy:
+        if policy is not None:
+            raise PlanningError(f"{spec.name} steers with its own controller; it takes no policy, got "
+                                f"{type(policy).__name__} (polamp plan: leave out --checkpoint)")
+        return None
+    if steer is not None:
+        if policy is not None:
+            raise PlanningError("give a policy or a steer, not both")
+        return None
+    if spec.ignores_policy:
+        if policy is not None:
+            policy_net(policy)  # a bad checkpoint is refused, though unused
+        return None
+    if policy is None and spec.policy != "ppo":
+        raise PlanningError(f"{spec.search.name} steers with a {spec.policy.upper()} policy and none ships with the "
+                            f"package: give a checkpoint (--checkpoint X.zip): one of the repository's "
+                            f"agents/checkpoints/{spec.policy}/, or one trained with polamp train --algo {spec.policy}")
+    net = policy_net(policy)
+    spec.check_algo(net)
+    return net
 
 
-def settings_for(planner: str, **settings) -> SearchSettings:
-    """The named planner's settings object, checked. Cheap, so a caller can refuse a bad
-    command line before it loads a policy or builds a problem."""
-    if planner not in PLANNERS:
-        raise PlanningError(f"unknown planner {planner!r}; the planners are {', '.join(PLANNERS)}")
-    search, implied = PLANNERS[planner]
-    valid = [f.name for f in fields(search.settings_type)]
-    unknown = sorted(set(settings) - set(valid))
-    if unknown:
-        raise PlanningError(f"unknown setting{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
-                            f"for {planner}; its settings are {', '.join(valid)}")
-    made = search.settings_type(**{**implied, **settings})
-    if implied.get("wait") and not made.wait > 0:
-        raise PlanningError(f"{planner} stands still before it steers: its wait must be > 0 seconds, got "
-                            f"{made.wait!r} (plan with {planner.split('+')[0]} for no wait)")
-    return made
+def _named(policy: PolicyLike) -> str:
+    return str(policy) if isinstance(policy, (str, Path)) else "the shipped policy" if policy is None else "the policy"
 
 
-def uses_policy(planner: str) -> bool:
-    """Whether the named planner steers with a policy: a caller that loads one for every
-    planner (the CLI, the sweeps) hands it only to these (the baselines with their own
-    controllers refuse one; A*-CMP ignores it)."""
-    return bool(getattr(PLANNERS[planner][0], "takes_policy", True)) if planner in PLANNERS else True
+def _reversing() -> list[str]:
+    return [s.name for s in PLANNERS.values() if s.reverses]
 
 
-def steers_with_policy(planner: str) -> bool:
-    """Whether the named planner's motion comes from the policy it is handed: not A*-CMP's, which
-    takes one and ignores it, so a policy's gear (reverse or not) says nothing of its plans."""
-    return uses_policy(planner) and not getattr(PLANNERS[planner][0], "ignores_policy", False)
-
-
-def check_policy(planner: str, policy: PolicyNet | None) -> None:
-    """Refuse, before a problem is built, what the named planner would refuse of ``policy``: None
-    where it has no default policy (RL-RRT: none ships with the package), or a policy of another algorithm."""
-    search = PLANNERS[planner][0]
-    wanted = getattr(search, "policy_algo", None)
-    if wanted is None or not uses_policy(planner):
-        return
-    if policy is None:
-        if wanted != "ppo":
-            raise PlanningError(f"{planner} steers with a {wanted.upper()} policy and none ships with the package: "
-                                f"give a checkpoint (--checkpoint X.zip): one of the repository's "
-                                f"agents/checkpoints/{wanted}/, or one trained with polamp train --algo {wanted}")
-        return
-    check_algo(search.name, wanted, policy)
+def _stopping() -> list[str]:
+    return [s.name for s in PLANNERS.values() if s.stops]
 
 
 def plan(problem: Problem, planner: str = "rrt", policy: PolicyLike = None, steer: Steer | None = None,
          stop_policy: PolicyLike = None, **settings) -> PlanResult:
-    """Plan ``problem`` with the named planner (a key of ``PLANNERS``).
+    """Plan ``problem`` with the named planner (a key of ``planners.registry.PLANNERS``).
 
     ``policy`` is a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the shipped
     moving-car policy, ``agents.policy.PLANNERS_DEFAULT``; "rl-rrt" needs a DDPG one and has no
     default); or pass ``steer``, a ready object with RLSteer's interface, instead
-    ("astar-cmp" ignores the policy and refuses a steer; "rrt-es" and "rrt-dwa" refuse both: see
-    ``uses_policy``).
+    ("astar-cmp" ignores the policy and refuses a steer; the baselines with their own controllers
+    refuse both).
     ``settings`` are the planner's settings fields (RRTSettings, AStarSettings, CMPSettings,
-    ESSettings, DWASettings), e.g. seed, time_limit, max_samples, wait; the "+wait" forms wait
-    ``WAIT`` s unless given ``wait``.
-    ``stop_policy`` (with node_speed; ``STOPPING`` planners): a second policy that steers every
+    ESSettings, DWASettings, ...), e.g. seed, time_limit, max_samples, wait; the "+wait" forms wait
+    ``registry.WAIT`` s unless given ``wait``.
+    ``stop_policy`` (with node_speed; the planners that stop): a second policy that steers every
     extension again, to a stop, e.g. ``plan(problem, "rrt", REVERSE, stop_policy=LOTS,
     node_speed=0.5)`` with ``agents.policy``'s reverse-driving and parking policies.
     """
-    checked = settings_for(planner, **settings)
-    check_stop_policy(planner, stop_policy, checked)
-    search = PLANNERS[planner][0]
-    stops = {} if stop_policy is None else {"stop_policy": stop_policy}
-    return search(problem, policy, checked, steer=steer, **stops).plan()
+    return prepare(planner, problem, policy=policy, stop_policy=stop_policy, steer=steer, **settings).run()

@@ -29,9 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.cost_to_go import CostToGo
+from planners.policy import PolicyLike
 from planners.problem import Problem
-from planners.result import PlanResult
-from planners.search import PolicyLike, Search, SearchSettings, Steer, is_non_negative, is_positive, is_whole, require
+from planners.search import Search, SearchSettings, Steer, is_non_negative, is_positive, is_whole, require
 from scenarios.kinematics import arc_ends
 
 HEURISTICS = ("map", "euclidean")
@@ -138,9 +138,3 @@ class POLAMPAStar(Search):
                 return
         self.exhausted = not open_list
 
-
-def plan_astar(problem: Problem, policy: PolicyLike = None, **settings) -> PlanResult:
-    """POLAMP-A* on ``problem``: ``planners.plan(problem, "astar", policy, **settings)``."""
-    from planners.api import plan  # the api imports this module
-
-    return plan(problem, "astar", policy, **settings)

@@ -11,7 +11,6 @@ the policy's normalised units.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,10 +19,11 @@ import numpy as np
 from tqdm.auto import tqdm
 
 import scenarios
-from planners.astar_cmp import solve_local
+from planners.baselines.astar_cmp import solve_local
 from planners.problem import PlanningError, Problem
 from polamp_env.batched import BatchedParkingEnv
 from scenarios.scene import Scene, Task
+from scenarios.tolerance import TRAIN_TOLERANCE
 
 
 @dataclass
@@ -78,7 +78,7 @@ def car_config(config: dict) -> dict:
 
 
 def expert_demos(task_sets: list[str | Scene], config: dict | None = None, tasks_per_set: int | None = None,
-                 tolerance: tuple[float, ...] = (0.3, math.pi / 18), time_limit: float = 5.0,
+                 tolerance: tuple[float, ...] = TRAIN_TOLERANCE.pair, time_limit: float = 5.0,
                  progress: bool = True, max_tasks: int | None = None) -> Demos:
     """Solve the first ``tasks_per_set`` tasks of each set (the first ``max_tasks`` of those in
     all) with the expert and replay them in the env of ``config`` (the training env's options:

@@ -18,11 +18,12 @@ import numpy as np
 
 from planners.problem import Problem, arc_free
 from scenarios.kinematics import wrap_angle
+from scenarios.tolerance import PLAN_TOLERANCE
 
 
 def forward_path_exists(problem: Problem, step: float = 1.0, cell: float = 0.5, headings: int = 72,
                         radius_margin: float = 1.0, max_expansions: int = 400_000,
-                        tolerance: tuple[float, float] = (0.5, math.pi / 18)) -> tuple[bool, int]:
+                        tolerance: tuple[float, float] = PLAN_TOLERANCE.pair) -> tuple[bool, int]:
     """(found, expansions): whether a forward-only path of arcs reaches the goal's tolerance."""
     goal, packed, params = problem.goal, problem.packed, problem.params
     radius = problem.car.wheelbase / math.tan(problem.limits.gamma_max) * radius_margin

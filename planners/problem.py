@@ -26,6 +26,12 @@ class PlanningError(ValueError):
     """A query no planner can take: a start or goal in collision or off the map, a bad option."""
 
 
+def short(value) -> str:
+    """``value``'s repr in at most 80 characters, for an error message."""
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 # the env options that only say what a policy observes (not the car or the task): a problem takes a
 # policy's own (Problem.for_policy)
 OBSERVATION_KEYS = ("lidar", "nearest_cars")

@@ -24,13 +24,13 @@ against the second signal (goal attempts pass ``settings.tolerance``, extensions
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from planners.policy import PolicyLike, env_config_for, policy_net
 from planners.problem import Problem
-from planners.search import PolicyLike, Steer, env_config_for, policy_net
+from planners.search import Steer
 from planners.steer import OUTCOMES, RLSteer, Segment
+from scenarios.tolerance import PLAN_TOLERANCE
 
 KINDS = ("extension", "goal")
 COLUMNS = ("start", "first_step", "target", "kind", "outcome", "steps", "end", "tolerance", "max_steps", "batch")
@@ -51,7 +51,7 @@ class QueryLog:
         self._parts: list[dict[str, np.ndarray]] = []
 
     @classmethod
-    def for_problem(cls, problem: Problem, policy: PolicyLike = None, tolerance=(0.5, math.pi / 18),
+    def for_problem(cls, problem: Problem, policy: PolicyLike = None, tolerance=PLAN_TOLERANCE.pair,
                     max_steps: int | None = None) -> QueryLog:
         """A logged RLSteer on ``problem``, built as a search builds its own (``policy`` as the
         planners take it; None for the planners' default policy; ``tolerance`` and

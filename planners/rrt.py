@@ -31,9 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.problem import Problem
-from planners.result import PlanResult
-from planners.search import PolicyLike, Search, SearchSettings, is_non_negative, is_positive, is_whole, require
+from planners.search import Search, SearchSettings, is_non_negative, is_positive, is_whole, require
 from polamp_env.reeds_shepp import turning_radius
 from scenarios.kinematics import wrap_angle
 
@@ -183,9 +181,3 @@ class POLAMPRRT(Search):
             if added and self.try_goal(added):
                 return
 
-
-def plan_rrt(problem: Problem, policy: PolicyLike = None, **settings) -> PlanResult:
-    """POLAMP-RRT on ``problem``: ``planners.plan(problem, "rrt", policy, **settings)``."""
-    from planners.api import plan  # the api imports this module
-
-    return plan(problem, "rrt", policy, **settings)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planners.ompl_support import ompl
+from planners.baselines.ompl_support import ompl
 from polamp_env.reeds_shepp import TABLE
 
 QUANTUM = 1.0 / 1024  # radii: the stored lengths' resolution (uint16 reaches 64 radii, the grid's far corner is 12.5)

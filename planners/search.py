@@ -14,25 +14,18 @@ import numbers
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar, Protocol, Union
+from typing import ClassVar, Protocol
 
-import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
-from planners.problem import PlanningError, Problem
+from planners.policy import PolicyLike, check_stop_pair, env_config_for, policy_net
+from planners.problem import PlanningError, Problem, short
 from planners.result import PlanResult, stitch
-from planners.steer import PolicyNet, RLSteer, Segment, gear_mismatch
+from planners.steer import RLSteer, Segment
 from planners.verify import verify
 from scenarios.kinematics import wrap_angle
-
-if TYPE_CHECKING:
-    from stable_baselines3.common.base_class import BaseAlgorithm
-
-# what a planner takes as its policy: a PolicyNet, an SB3 PPO (RL-RRT: DDPG) model, a checkpoint
-# path, or None for the planners' default (agents.policy.PLANNERS_DEFAULT, the moving-car policy)
-PolicyLike = Union[PolicyNet, "BaseAlgorithm", str, Path, None]
+from scenarios.tolerance import PLAN_TOLERANCE
 
 
 class Steer(Protocol):
@@ -45,90 +38,6 @@ class Steer(Protocol):
               tolerance: tuple[float, float] | None = None, max_steps: int | None = None) -> list[Segment]: ...
 
     def hold(self, starts: np.ndarray, first_steps: np.ndarray, seconds: float) -> list[Segment]: ...
-
-
-def policy_net(policy: PolicyLike = None) -> PolicyNet:
-    """A PolicyNet from a PolicyNet, an SB3 PPO model, a checkpoint path, or None (the planners'
-    default, ``agents.policy.PLANNERS_DEFAULT``: the moving-car policy; the empty-stage one
-    drives through boxes, 0/12 map tasks solved).
-    Anything else is refused here, by kind, rather than failing deep inside PolicyNet."""
-    if isinstance(policy, PolicyNet):
-        return policy
-    if policy is None or isinstance(policy, (str, Path)):
-        from agents.policy import PLANNERS_DEFAULT, CheckpointError, load_policy
-
-        try:
-            return PolicyNet(load_policy(PLANNERS_DEFAULT if policy is None else policy))
-        except CheckpointError as exc:
-            raise PlanningError(str(exc)) from exc
-    from stable_baselines3.common.base_class import BaseAlgorithm
-
-    if isinstance(policy, BaseAlgorithm):
-        return PolicyNet(policy)
-    raise PlanningError("policy must be a PolicyNet, an SB3 PPO model, a checkpoint path or None (the planners' "
-                        f"default policy), got {type(policy).__name__} {_short(policy)}")
-
-
-def check_algo(planner: str, wanted: str, net: PolicyNet) -> None:
-    """Refuse a policy of another algorithm than the planner's: a DDPG policy in POLAMP-RRT is
-    the paper's RL-RRT, and results named after one planner must not come from the other."""
-    if net.algo != wanted:
-        other = {"ppo": "the POLAMP planners (rrt, astar and their +wait forms)", "ddpg": "rl-rrt (RL-RRT)"}
-        raise PlanningError(f"{planner} steers with a {wanted.upper()} policy; this is a {net.algo.upper()} "
-                            f"policy: plan it with {other.get(net.algo, 'another planner')}")
-
-
-def env_config_for(policy: PolicyNet) -> dict:
-    """The env options the policy was trained with: the ones its checkpoint records (the model
-    attribute ``polamp_env_config``), checked against its spaces; for an older checkpoint, the
-    ones its spaces reveal: the lidar's deltas (the observation is 2 x beams + 10 long) and
-    reverse driving (its speed feature's lower bound is v_min / v_max < 0). Plan with
-    ``Problem(config=env_config_for(policy))``. A policy of some other env (a PPO zip of
-    CartPole, say) is refused, naming its spaces and the env's."""
-    from polamp_env.config import FEATURES, ConfigError, default_config, resolve, spaces
-
-    obs, act = policy.observation_space, policy.action_space
-    if policy.env_config is not None:
-        try:
-            expected = spaces(resolve(default_config(), policy.env_config))
-        except ConfigError as exc:
-            raise PlanningError(f"the policy's recorded env config {policy.env_config} is unusable: {exc}") from exc
-        from agents.policy import CheckpointError, check_spaces
-
-        try:
-            check_spaces(policy, *expected, f"the policy recording env config {policy.env_config}")
-        except CheckpointError as exc:
-            raise PlanningError(f"{exc}: its checkpoint is inconsistent") from exc
-        return dict(policy.env_config)
-    defaults = default_config()
-    beams = int(defaults["lidar"]["beams"])
-    plain, deltas = beams + len(FEATURES), 2 * beams + len(FEATURES)
-    if not (isinstance(obs, gym.spaces.Box) and obs.shape in ((plain,), (deltas,))
-            and isinstance(act, gym.spaces.Box) and act.shape == (2,)):
-        raise PlanningError(
-            f"not a polamp-parking-v0 policy: it observes {_space(obs)} and acts in {_space(act)}, where the env's "
-            f"observation is a Box of {plain} ({beams} lidar ranges and {len(FEATURES)} features; {deltas} with the "
-            "lidar's deltas) and its action a Box(2) (acceleration, steering rate). Other layouts (the predictive "
-            "lidar's, the nearest cars') are known only from the env config a checkpoint records; `polamp ship` "
-            "records a run's in the file it ships")
-    config: dict = {}
-    if policy.n_inputs == deltas:
-        config["lidar"] = {"deltas": True}
-    low = float(policy.observation_space.low[beams + FEATURES.index("v")])
-    if low < 0:
-        config.update(reverse=True, reverse_speed=-low * defaults["limits"]["v_max"])
-    return config
-
-
-def planning_config(policy: PolicyNet, reverse: bool) -> dict:
-    """The env options to plan with ``policy`` (``env_config_for``), refusing a policy trained for
-    another gear than ``reverse`` asks for: a forward-only policy cannot steer a car that may reverse
-    (nor the other way round), and silently planning forward-only would hide what was asked."""
-    config = env_config_for(policy)
-    problem = gear_mismatch(bool(config.get("reverse", False)), reverse)
-    if problem:
-        raise PlanningError(problem)
-    return config
 
 
 class Tree:
@@ -209,17 +118,7 @@ def require(ok: bool, name: str, rule: str, value) -> None:
     value (0 neighbours, a negative radius or wait) would otherwise plan, find nothing and
     say only "no plan"."""
     if not ok:
-        raise PlanningError(f"{name} must be {rule}, got {_short(value)}")
-
-
-def _space(space) -> str:
-    """A space in a few characters: a Box by its shape (its bounds would print two arrays)."""
-    return f"Box{space.shape}" if isinstance(space, gym.spaces.Box) else str(space)
-
-
-def _short(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
+        raise PlanningError(f"{name} must be {rule}, got {short(value)}")
 
 
 @dataclass
@@ -228,7 +127,7 @@ class PlannerSettings:
     progress bar. Checked when made and again when a search starts (in case a field was changed
     since); each planner's settings add theirs and extend ``check``."""
 
-    tolerance: tuple[float, float] = (0.5, math.pi / 18)  # the plan's goal tolerance (paper: 0.5 m, pi/18)
+    tolerance: tuple[float, float] = PLAN_TOLERANCE.pair  # the plan's goal tolerance (m, rad)
     time_limit: float | None = 60.0  # s of wall time; None for no limit
     seed: int = 0
     progress: bool = False
@@ -320,7 +219,9 @@ class Search(ABC):
     The search steers with ``steer`` when given (anything with RLSteer's interface: a steer
     shared between queries, a recording or stub one in tests), else with an RLSteer it builds
     from ``policy`` (a PolicyNet, an SB3 PPO model, a checkpoint path, or None for the planners'
-    default policy). Goal attempts always use the settings' tolerance and steer_steps.
+    default policy). Goal attempts always use the settings' tolerance and steer_steps. Whether
+    the policy is of the planner's algorithm is the registry's question (``planners.prepare``,
+    which ``planners.plan`` goes through), asked before a search is made.
 
     ``stop_policy`` (or ``stop_steer``), with node_speed set: a second policy, trained to stop
     at its targets (stage lot-stops), steers every extension a second time, to a stop; both
@@ -330,9 +231,6 @@ class Search(ABC):
 
     name = "search"
     settings_type: ClassVar[type[SearchSettings]] = SearchSettings
-    takes_policy: ClassVar[bool] = True  # False: it builds its own steer (``make_steer``) without one
-    # the algorithm of the policies it steers with: POLAMP's planners PPO, RL-RRT DDPG (``PolicyNet.algo``)
-    policy_algo: ClassVar[str] = "ppo"
 
     def __init__(self, problem: Problem, policy: PolicyLike = None, settings: SearchSettings | None = None, *,
                  steer: Steer | None = None, stop_policy: PolicyLike = None, stop_steer: Steer | None = None) -> None:
@@ -367,7 +265,6 @@ class Search(ABC):
         """The search's own steer when it is given none: RL-Steer with ``policy`` (a baseline
         with a classical controller builds that instead)."""
         s, net = self.settings, policy_net(policy)
-        check_algo(self.name, self.policy_algo, net)
         self.problem = self.problem.for_policy(env_config_for(net))  # observed as the policy was trained
         return RLSteer(net, self.problem, s.tolerance, s.steer_steps)
 
@@ -383,12 +280,7 @@ class Search(ABC):
         check_node_speed(self.settings)
         if stop_steer is None:
             net = policy_net(stop_policy)
-            check_algo(self.name, self.policy_algo, net)
-            config = planning_config(net, self.reverse)
-            if self.problem.for_policy(config) is not self.problem:
-                raise PlanningError(f"the stop policy was trained with the env options {config}, which the "
-                                    f"problem (as the search's policy observes it: {self.problem.config}) does "
-                                    "not have: pair policies that observe the scene alike")
+            check_stop_pair(self.problem, net)
             stop_steer = RLSteer(net, self.problem, self.settings.tolerance, self.settings.steer_steps)
         check_steer(stop_steer)
         return stop_steer
@@ -552,7 +444,7 @@ class Search(ABC):
 
 
 
-def verify_trajectory(traj: np.ndarray, problem: Problem, tolerance=(0.5, math.pi / 18)):
+def verify_trajectory(traj: np.ndarray, problem: Problem, tolerance=PLAN_TOLERANCE.pair):
     """The independent verifier on ``traj``, fed plain numbers from ``problem``."""
     steps = np.rint(traj[:, 0] / problem.dt).astype(np.int64)
     npcs = problem.npc_poses_at_steps(steps) if len(problem.npcs) else np.zeros((0, len(traj), 3))

@@ -10,6 +10,7 @@ import numpy as np
 
 from planners.problem import Problem
 from planners.result import PlanResult
+from scenarios.tolerance import PLAN_TOLERANCE, GoalTolerance
 
 
 def plot_plan(problem: Problem, result: PlanResult, path: str | Path, npc_horizon: float | None = None) -> Path:
@@ -61,7 +62,7 @@ def plot_plan(problem: Problem, result: PlanResult, path: str | Path, npc_horizo
 
 
 def replay(problem: Problem, result: PlanResult, video: str | Path | None = None,
-           screen: tuple[int, int] = (960, 576), tolerance: tuple[float, float] = (0.5, np.pi / 18)) -> dict:
+           screen: tuple[int, int] = (960, 576), tolerance: tuple[float, float] = PLAN_TOLERANCE.pair) -> dict:
     """Drive the plan's controls in ``polamp-parking-v0`` (pymunk collision, the scene's NPCs),
     optionally saving the frames as a video; returns how the episode ended. ``tolerance``: the
     goal's (m, rad) the plan was made for (RRT-DWA's takes any heading)."""
@@ -75,7 +76,7 @@ def replay(problem: Problem, result: PlanResult, video: str | Path | None = None
     config = {**problem.env_config, "start": problem.start.tolist(), "goal": problem.goal.tolist(),
               "npcs": [{"state": n.state.tolist(), "controls": n.controls.tolist()} for n in problem.npcs],
               "control_period": problem.scene.control_period, "max_steps": len(traj) - 1,
-              "goal_tolerance": {"distance": float(tolerance[0]), "heading": float(tolerance[1]), "speed": None},
+              "goal_tolerance": GoalTolerance.of(tolerance[:2]).config(),
               "screen_width": screen[0], "screen_height": screen[1], "show_lidar": False}
     env = gym.make("polamp-parking-v0", render_mode="rgb_array" if video else None, config=config)
     env.reset(seed=0)

@@ -15,6 +15,7 @@ and tests the target the same way for all of them (``ControllerSteer``, the base
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -26,6 +27,7 @@ from planners import controllers
 from planners.problem import PlanningError, Problem
 from polamp_env import core
 from polamp_env.config import FEATURES
+from scenarios.tolerance import PLAN_TOLERANCE, GoalTolerance
 
 # outcome codes of one rollout
 REACHED, COLLISION, TIMEOUT, HORIZON = 0, 1, 2, 3
@@ -85,6 +87,16 @@ class PolicyNet:
         from agents.policy import trained_env_config
 
         self.env_config = trained_env_config(model)  # the env it was trained in, where its checkpoint says
+
+    @functools.cached_property
+    def trained_env(self) -> dict:
+        """The env options it was trained with (``agents.policy.trained_env``), worked out once."""
+        from agents.policy import CheckpointError, trained_env
+
+        try:
+            return trained_env(self.env_config, self.observation_space, self.action_space)
+        except CheckpointError as exc:
+            raise PlanningError(str(exc)) from exc
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Actions ``(n, 2)`` in [-1, 1] for observations ``(n, n_inputs)``."""
@@ -219,9 +231,7 @@ class ControllerSteer:
         """One batch: ``starts`` and ``targets`` (n, 5), ``first_steps`` (n,) ints; ``tolerance``
         and ``max_steps`` override the steer's own for this batch. A tolerance is (m, rad): any
         speed, or (m, rad, m/s): the car must also be within that of the target's speed."""
-        tol = self.tolerance if tolerance is None else np.array(tolerance, dtype=np.float64)
-        speed = tol[2] if len(tol) > 2 and tol[2] >= 0 else -1.0  # a None speed reads as nan: any
-        tol = np.array([tol[0], tol[1], speed])
+        tol = GoalTolerance.of(self.tolerance if tolerance is None else tolerance).array()
         limit = self.max_steps if max_steps is None else int(max_steps)
         segments = self._roll(self.kind, self._net(), starts, first_steps, targets, limit, tol)
         self.rollouts += len(segments)
@@ -276,7 +286,7 @@ def gear_mismatch(policy_reverses: bool, problem_reverses: bool) -> str | None:
 class RLSteer(ControllerSteer):
     """RL-Steer: the rollouts driven by the learned ``policy`` (its MLP inside the loop)."""
 
-    def __init__(self, policy: PolicyNet, problem: Problem, tolerance: tuple[float, float] = (0.5, math.pi / 18),
+    def __init__(self, policy: PolicyNet, problem: Problem, tolerance: tuple[float, float] = PLAN_TOLERANCE.pair,
                  max_steps: int | None = None) -> None:
         ours, theirs = problem.observation_space, policy.observation_space
         if policy.n_inputs != ours.shape[0]:
@@ -301,7 +311,7 @@ class ExpStabSteer(ControllerSteer):
     (k_rho 1/s, k_alpha 1/s, k_beta 1/s)."""
 
     def __init__(self, problem: Problem, gains: tuple[float, float, float],
-                 tolerance: tuple[float, float] = (0.5, math.pi / 18), max_steps: int | None = None) -> None:
+                 tolerance: tuple[float, float] = PLAN_TOLERANCE.pair, max_steps: int | None = None) -> None:
         super().__init__(problem, tolerance, max_steps, controllers.EXP_STAB, np.array(gains, dtype=np.float64))
 
 
@@ -314,7 +324,8 @@ class DWASteer(ControllerSteer):
 
     def __init__(self, problem: Problem, horizon: float, n_steering: int, accelerations: tuple[float, ...],
                  margin: float, weights: tuple[float, float, float, float],
-                 tolerance: tuple[float, float] = (0.5, math.pi), max_steps: int | None = None) -> None:
+                 tolerance: tuple[float, float] = (PLAN_TOLERANCE.distance, math.pi),
+                 max_steps: int | None = None) -> None:
         head = np.zeros(controllers.DWA_FIELDS)
         head[controllers.DWA_STEPS] = max(int(round(horizon / problem.dt)), 1)
         head[controllers.DWA_MARGIN] = margin

@@ -22,6 +22,7 @@ import shapely
 from shapely.geometry import Polygon, box
 
 from scenarios.kinematics import CarShape, VehicleLimits
+from scenarios.tolerance import PLAN_TOLERANCE
 
 TOL_STATE = 1e-5  # m, rad, m/s: plans stored with 6 decimals must still pass
 STOP_SPEED = 1e-3  # m/s: a row this slow is a stop, where the gear may change from forward to reverse
@@ -77,7 +78,7 @@ def _screw(p0: np.ndarray, p1: np.ndarray, f: float) -> tuple[float, float, floa
 def verify(trajectory: np.ndarray, size: tuple[float, float], boxes: np.ndarray, npc_poses: np.ndarray,
            goal: np.ndarray, car: CarShape = CarShape(), limits: VehicleLimits = VehicleLimits(),
            start: np.ndarray | None = None,
-           tolerance: tuple[float, float] = (0.5, math.pi / 18), max_problems: int = 20,
+           tolerance: tuple[float, float] = PLAN_TOLERANCE.pair, max_problems: int = 20,
            polygons=()) -> Verification:
     """Check a trajectory ``(n, 8)`` of rows (t, x, y, theta, v, gamma, a, omega).
 
@@ -232,7 +233,7 @@ def _first_contact(car_poly, obs_poly, k: int, relative_reach: float, depth_limi
     return None
 
 
-def verify_record(record: dict, tolerance: tuple[float, float] = (0.5, math.pi / 18)) -> Verification:
+def verify_record(record: dict, tolerance: tuple[float, float] = PLAN_TOLERANCE.pair) -> Verification:
     """Verify a ``plan.json`` record: trajectory, scene, NPC poses at its stamps, car, limits."""
     c, lim = record["car"], record["limits"]
     car = CarShape(c["length"], c["width"], c["wheelbase"], c["rear_overhang"])

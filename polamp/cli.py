@@ -6,6 +6,7 @@
     polamp evaluate [--checkpoint X.zip] [--tasks fragment0-val,...] [--json out.json]
     polamp plan [--map map2] [--npcs 20 | --static] [--scene NAME] [--task 0] [--reverse]
                 [--planner rrt|astar|rrt+wait|astar+wait|astar-cmp|rrt-es|rrt-dwa|rl-rrt|sst|rrtx-dubins] [--out plan]
+                [--no-video]
     polamp reproduce [--smoke] [--report-only] [--out DIR] [--results DIR] [--sweeps NAMES]
 """
 
@@ -13,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -148,18 +148,9 @@ def _ship(args: argparse.Namespace) -> int:
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from planners import (
-        PlanningError,
-        Problem,
-        check_policy,
-        check_reverse,
-        check_stop_policy,
-        plan,
-        policy_net,
-        problem_config,
-        settings_for,
-        uses_policy,
-    )
+    import time
+
+    from planners import PlanningError, prepare
 
     if args.scene is not None and (args.map is not None or args.npcs is not None or args.static):
         print("polamp plan: --scene names the scene itself; leave out --map, --npcs and --static", file=sys.stderr)
@@ -169,63 +160,50 @@ def _plan(args: argparse.Namespace) -> int:
     else:
         base = args.map or "map2"
         scene = base if args.static else f"{base}-dyn-{20 if args.npcs is None else args.npcs}"
-    settings = dict(seed=args.seed, time_limit=args.time_limit, progress=True)
-    if args.max_samples is not None:
-        settings["max_samples"] = args.max_samples
-    if args.wait is not None:
-        settings["wait"] = args.wait
-    if args.node_speed is not None:
-        settings["node_speed"] = args.node_speed
-    if args.goal_bias is not None:
-        settings["goal_bias"] = args.goal_bias
-    if args.metric is not None:
-        settings["metric"] = args.metric
+    given = {"max_samples": args.max_samples, "wait": args.wait, "node_speed": args.node_speed,
+             "goal_bias": args.goal_bias, "metric": args.metric}
+    settings = dict(seed=args.seed, time_limit=args.time_limit, progress=True,
+                    **{k: v for k, v in given.items() if v is not None})
     try:  # everything that can be refused is, before the (long) search
-        checked = settings_for(args.planner, **settings)
-        tolerance = getattr(checked, "tolerance", (0.5, math.pi / 18))
-        if args.reverse:
-            check_reverse(args.planner)
-        if uses_policy(args.planner):
-            if args.checkpoint is None:
-                check_policy(args.planner, None)  # rl-rrt has no shipped policy
-            policy = policy_net(args.checkpoint)
-            check_policy(args.planner, policy)
-        elif args.checkpoint is not None:
-            raise PlanningError(f"{args.planner} steers with its own controller; it takes no --checkpoint")
-        else:
-            policy = None
-        stop_policy = None
-        if args.stop_checkpoint is not None:
-            check_stop_policy(args.planner, args.stop_checkpoint, checked)
-            stop_policy = policy_net(args.stop_checkpoint)
-        try:
-            config = problem_config(args.planner, policy, args.reverse)
-        except PlanningError as exc:
-            raise PlanningError(f"{args.checkpoint or 'the shipped policy'}: {exc}") from exc
-        problem = Problem.from_scene(scene, args.task, config=config)
+        query = prepare(args.planner, scene, args.task, policy=args.checkpoint, stop_policy=args.stop_checkpoint,
+                        reverse=args.reverse, **settings)
         _output_folder(args.out)
     except (PlanningError, KeyError) as exc:
         print(f"polamp plan: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
         return 2
-    try:  # the stop policy is checked against the problem as the search's policy observes it
-        result = plan(problem, args.planner, policy, stop_policy=stop_policy, **settings)
+    problem = query.problem
+    try:
+        # a first plan, thrown away, compiles the kernels (or loads them from numba's cache), so that
+        # runtime_s is the search's own
+        started = time.perf_counter()
+        query.run(time_limit=min(COMPILE_PLAN_S, args.time_limit), progress=False)
+        compile_s = time.perf_counter() - started
+        result = query.run()
     except PlanningError as exc:
         print(f"polamp plan: {exc}", file=sys.stderr)
         return 2
-    print(json.dumps({"scene": scene, "task": args.task, "npcs": len(problem.npcs), "reverse": args.reverse,
-                      **result.metrics()}, indent=2))
+    metrics = {"scene": scene, "task": args.task, "npcs": len(problem.npcs), "reverse": args.reverse}
+    for key, value in result.metrics().items():
+        metrics[key] = round(value, 3) if isinstance(value, float) else value
+        if key == "runtime_s":
+            metrics["compile_s"] = round(compile_s, 3)
+    print(json.dumps(metrics, indent=2))
     from planners.show import plot_plan, replay
 
     written = [plot_plan(problem, result, args.out / "plan.png")]
     result.to_json(problem, args.out / "plan.json")
     written.append(args.out / "plan.json")
     if result.success:
-        summary = replay(problem, result, args.out / "plan.mp4", tolerance=tolerance)
-        written.append(args.out / "plan.mp4")
+        video = None if args.no_video else args.out / "plan.mp4"
+        summary = replay(problem, result, video, tolerance=query.settings.tolerance)
+        written += [] if video is None else [video]
         print(f"replayed in polamp-parking-v0: success {summary['is_success']}, collision {summary['is_collision']}, "
               f"largest state difference {summary['largest_state_difference']:.2g}")
     print("wrote " + ", ".join(str(p) for p in written))
     return 0 if result.success else 1
+
+
+COMPILE_PLAN_S = 0.5  # s of search in polamp plan's thrown-away first plan
 
 
 def _output_folder(path: Path) -> None:
@@ -370,7 +348,10 @@ def main(argv: list[str] | None = None) -> int:
                       help="ship a best over a better shipped one of the same stage (refused otherwise)")
     ship.set_defaults(handler=_ship)
     plan = sub.add_parser("plan",
-                          help="plan with POLAMP on a map with moving cars; write plan.png, plan.json, plan.mp4")
+                          help="plan with POLAMP on a map with moving cars; write plan.png, plan.json, plan.mp4",
+                          description="Plan one query and print its metrics: runtime_s is the search's, compile_s "
+                                      "a first, thrown-away plan's (numba compiles the kernels then, or loads them "
+                                      "from its cache)")
     plan.add_argument("--map", default=None, help="map1, map2 or map3 (default: map2)")
     plan.add_argument("--npcs", type=int, default=None,
                       help="moving cars: a shipped set of 0-70 in steps of 10, on map2 and map3 (default: 20)")
@@ -412,6 +393,8 @@ def main(argv: list[str] | None = None) -> int:
                       help="N_max (default: the planner's own: 1500 for rrt, 3000 for rrt-es and sst, 100000 for "
                            "astar-cmp; rrtx-dubins has none)")
     plan.add_argument("--out", type=Path, default=Path("plan"), help="output folder")
+    plan.add_argument("--no-video", action="store_true",
+                      help="skip plan.mp4 (rendering it takes most of a warm run's time); the plan is still replayed")
     plan.set_defaults(handler=_plan)
     sub.add_parser("reproduce", add_help=False,
                    help="run or resume the paper's sweeps and write its tables and figures (benchmarks/reproduce.py; "

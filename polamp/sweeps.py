@@ -30,17 +30,12 @@ from tqdm.auto import tqdm
 import scenarios
 from planners import (
     PLANNERS,
-    STOPPING,
     PlanningError,
-    Problem,
-    check_policy,
-    check_stop_policy,
+    Query,
     plan,
     policy_net,
-    problem_config,
+    prepare,
     settings_for,
-    steers_with_policy,
-    uses_policy,
 )
 from polamp.ray_backend import BACKENDS, RayMissing, completed, connect, require_ray
 
@@ -50,6 +45,7 @@ QUERY_KEYS = ("planner", "scene", "task", "seed")
 MADE_KEYS = ("checkpoint", "time_limit", "settings", "reverse", "scene_sha", "planner_sha")
 # a planner's settings that are the query's or the sweep's, not the planner's (in the key already)
 RUN_FIELDS = ("seed", "time_limit", "progress")
+
 
 class ResultsError(ValueError):
     """A results file a sweep cannot resume: a line inside it is not a row, or its rows were
@@ -108,8 +104,8 @@ def made_by(row: dict) -> tuple:
     """What made ``row`` besides its query: the checkpoint (only for a planner that steers with
     a policy: a classical baseline's rows hold whichever default the sweep had, and stay valid
     when it changes), the time limit and the settings."""
-    checkpoint = row["checkpoint"] if steers_with_policy(row["planner"]) else None
-    stop = row.get("stop_checkpoint") if row["planner"] in STOPPING else None
+    checkpoint = row["checkpoint"] if PLANNERS[row["planner"]].steers_with_policy else None
+    stop = row.get("stop_checkpoint") if PLANNERS[row["planner"]].stops else None
     return checkpoint, row["time_limit"], json.dumps(row["settings"], sort_keys=True), row["reverse"], stop
 
 
@@ -167,7 +163,7 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
     (all of them unless ``run`` is False, which only reads what earlier runs wrote); refuses
     (ResultsError) a results file that holds rows made with another checkpoint, time limit,
     planner ``settings``, gear (``reverse``: the car may drive backwards) or stop policy
-    (``stop_checkpoint``, handed to the planners that take one, ``STOPPING``). ``backend`` "ray"
+    (``stop_checkpoint``, handed to the planners that take one: ``PlannerSpec.stops``). ``backend`` "ray"
     plans each query as a Ray task (on a local instance, or the cluster at ``ray_address``); only
     that differs: the rows are written, keyed and resumed here alike, in the order they finish."""
     settings = dict(settings or {})
@@ -212,14 +208,13 @@ def run_sweep(queries: list[dict], results: Path, checkpoint: str | Path | None,
         # and so is reverse gear for a planner that drives forward only, or a policy of the other gear
         policy = _policy(checkpoint, made["checkpoint"])
         stop = None if stop_checkpoint is None else _policy(stop_checkpoint, made["stop_checkpoint"])
-        if stop is not None and not set(given) & set(STOPPING):
+        if stop is not None and not any(PLANNERS[p].stops for p in given):
             raise PlanningError(f"no planner of this sweep ({', '.join(given)}) takes a stop policy; "
-                                f"{', '.join(STOPPING)} do")
+                                f"{', '.join(p for p, spec in PLANNERS.items() if spec.stops)} do")
         for planner in sorted({q["planner"] for q in todo}):
-            check_policy(planner, policy)
-            problem_config(planner, policy, reverse)
-            if planner in STOPPING:
-                check_stop_policy(planner, stop, settings_for(planner, time_limit=time_limit, **given[planner]))
+            spec = PLANNERS[planner]
+            prepare(planner, policy=policy if spec.takes_policy else None, stop_policy=stop if spec.stops else None,
+                    reverse=reverse, time_limit=time_limit, **given[planner])
         _mend(results, torn)
         with results.open("a") as out:
             bar = tqdm(total=len(todo), desc=f"plans ({len(done)} done before)", unit="plan")
@@ -239,33 +234,34 @@ def plan_query(query: dict, checkpoint: str | Path | bytes | None, time_limit: f
     and the Ray one in a task (so their rows differ in nothing but runtime). ``settings`` are
     the query's planner's own; ``made`` is ``made_with``'s; a checkpoint may come as the file's
     bytes (the Ray backend ships it so, so that a cluster's nodes need not hold the file); so may
-    the stop policy's, which only the ``STOPPING`` planners are handed."""
-    policy = _policy(checkpoint, made["checkpoint"])
-    stops = ({"stop_policy": _policy(stop_checkpoint, made["stop_checkpoint"])}
-             if "stop_checkpoint" in made and query["planner"] in STOPPING else {})
-    config = problem_config(query["planner"], policy, made["reverse"])
-    config_key = json.dumps(config, sort_keys=True)
-    where = (query["scene"], query["task"], made["checkpoint"], config_key)
-    if where not in _PROBLEM:
-        _PROBLEM.clear()  # one scene's tables at a time
-        _PROBLEM[where] = Problem.from_scene(query["scene"], query["task"], config=config)
-    mine = policy if uses_policy(query["planner"]) else None  # the classical baselines refuse one
+    the stop policy's, which only the planners that stop are handed."""
+    spec = PLANNERS[query["planner"]]
+    policy = _policy(checkpoint, made["checkpoint"]) if spec.takes_policy else None  # the classical steers refuse one
+    stop = _policy(stop_checkpoint, made["stop_checkpoint"]) if "stop_checkpoint" in made and spec.stops else None
+    where = (query["scene"], query["task"], query["planner"], made["checkpoint"], made.get("stop_checkpoint"),
+             made["reverse"])
+    if where not in _QUERY:
+        _QUERY.clear()  # one scene's tables at a time
+        _QUERY[where] = prepare(query["planner"], query["scene"], query["task"], policy, stop, made["reverse"],
+                                **settings)
+    prepared = _QUERY[where]
+    config_key = json.dumps(prepared.problem.config, sort_keys=True)
+    run = dict(stop_policy=prepared.stop_policy, seed=query["seed"], **settings)
     if (query["planner"], config_key) not in _WARM:
         # numba compiles a kernel at its first call (a minute and more on a cold cache): a first plan, thrown
         # away, does that here, or the first query of a process would spend its time limit compiling
-        plan(_PROBLEM[where], query["planner"], mine, seed=query["seed"], time_limit=WARM_UP_S, **stops, **settings)
+        plan(prepared.problem, query["planner"], prepared.policy, time_limit=WARM_UP_S, **run)
         _WARM.add((query["planner"], config_key))
-    result = plan(_PROBLEM[where], query["planner"], mine, seed=query["seed"], time_limit=time_limit, **stops,
-                  **settings)
+    result = plan(prepared.problem, query["planner"], prepared.policy, time_limit=time_limit, **run)
     metrics = result.metrics()
     return {**query, "planner_name": metrics.pop("planner"), **metrics, **made}
 
 
 # per process (the driver's, or a Ray worker's, kept across its tasks): the policies of a sweep's
 # checkpoints (its policy and stop policy, by sha256: a retrained file under the old name is loaded
-# anew) and the problem of one query's scene
+# anew) and the prepared query of one scene's task
 _POLICY: dict[str, object] = {}
-_PROBLEM: dict[tuple, Problem] = {}
+_QUERY: dict[tuple, Query] = {}
 _WARM: set[tuple[str, str]] = set()  # (planner, env config) pairs planned once in this process
 WARM_UP_S = 2.0  # s: the time limit of the thrown-away first plan
 POLICIES_KEPT = 2  # a sweep's policy and its stop policy
@@ -306,7 +302,7 @@ def _execute(todo: list[dict], checkpoint: str | Path | None, time_limit: float,
 
 def setting_names(planner: str) -> set[str]:
     """The names of ``planner``'s settings fields (none for an unknown planner)."""
-    return {f.name for f in fields(PLANNERS[planner][0].settings_type)} if planner in PLANNERS else set()
+    return {f.name for f in fields(PLANNERS[planner].settings)} if planner in PLANNERS else set()
 
 
 def own_settings(planner: str, settings: dict) -> dict:

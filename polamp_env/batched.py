@@ -19,6 +19,7 @@ from polamp_env import config as config_module, core
 from polamp_env.core import REWARD_TERMS
 from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
+from scenarios.tolerance import GoalTolerance
 
 
 @numba.njit(cache=True)
@@ -76,8 +77,7 @@ class BatchedParkingEnv(VectorEnv):
         self.params = core.car_params(self.limits, self.car)
         self.obs_spec = config_module.observation_spec(c)
         self.shaping = config_module.progress_shaping(c)
-        tol = c["goal_tolerance"]
-        self._tolerance = np.array([tol["distance"], tol["heading"], -1.0 if tol["speed"] is None else tol["speed"]])
+        self._tolerance = GoalTolerance.of(c["goal_tolerance"]).array()
         self._weights = np.asarray(c["reward_weights"], dtype=np.float64)
         self._max_steps = int(c["max_steps"])
         self._period = self.source.control_period

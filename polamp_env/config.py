@@ -15,6 +15,7 @@ from polamp_env.core import DELTA_SCALE, POSITION_SCALE, REWARD_TERMS, ObsSpec, 
 from polamp_env.reeds_shepp import PROGRESS, shaping
 from polamp_env.tasks import ConfigError, number_array, task_state
 from scenarios.kinematics import CarShape, VehicleLimits
+from scenarios.tolerance import TRAIN_TOLERANCE
 
 FEATURES = ("dx", "dy", "dtheta", "dv", "dgamma", "theta", "v", "gamma", "a", "omega")
 CAR_FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h")  # per nearby car (nearest_cars)
@@ -72,7 +73,7 @@ def default_config() -> dict:
         # r_field's distance: "euclidean" (the paper's), or "reeds_shepp", the path length of a car
         # that may reverse (the shaping for reverse training: polamp_env.reeds_shepp)
         "progress": "euclidean",
-        "goal_tolerance": {"distance": 0.3, "heading": math.pi / 18, "speed": None},
+        "goal_tolerance": TRAIN_TOLERANCE.config(),
         "max_steps": 300,          # truncation
         # rendering, named as in highway-env
         "screen_width": 640,

@@ -10,7 +10,7 @@ import pytest
 from shapely.geometry import Polygon
 
 from planners import PlanningError, Problem, plan
-from planners.astar_cmp import AStarCMP, CMPSettings, LocalPlan, plan_astar_cmp, solve_local
+from planners.baselines.astar_cmp import AStarCMP, CMPSettings, LocalPlan, solve_local
 from planners.search import verify_trajectory
 from planners.verify import verify
 from polamp_env import core
@@ -125,7 +125,7 @@ def test_a_spent_budget_is_a_clean_no_plan():
 
 def test_plans_are_deterministic_and_the_seed_is_taken():
     problem = Problem(CORRIDOR, [4.0, 5.0, 0.0], [56.0, 15.0, 0.0])
-    a, b = plan(problem, "astar-cmp", seed=0), plan_astar_cmp(problem, seed=3)
+    a, b = plan(problem, "astar-cmp", seed=0), plan(problem, "astar-cmp", seed=3)
     np.testing.assert_array_equal(a.trajectory, b.trajectory)
     assert a.samples == b.samples
 
@@ -277,7 +277,7 @@ def test_a_path_the_verifier_rejects_is_pruned_not_returned():
     """The search plans blind to a box (on the open map) while the verifier checks the map with
     it: every path through the box is rejected and its first faulty edge pruned with its
     subtree, until a path around the box passes."""
-    from planners.astar_cmp import _Lattice
+    from planners.baselines.astar_cmp import _Lattice
 
     start, goal = [5.0, 15.0, 0.0], [50.0, 15.0, 0.0]
     walled = Problem(Scene("walled", (60.0, 30.0), boxes=(Box(25.0, 15.0, 0.0, 4.0, 4.0),)), start, goal)

@@ -50,7 +50,7 @@ def test_it_follows_the_dubins_distance_on_open_ground(open_cost):
     Dubins distance at radius R, over 200 random poses 8 m or more from the goal: the median
     within 0-20 % above it, 90 % of them within -10 / +35 %. (Single poses stray further where
     the Dubins distance jumps: one a cell away from needing a full loop.)"""
-    ompl = pytest.importorskip("planners.ompl_support").ompl()
+    ompl = pytest.importorskip("planners.baselines.ompl_support").ompl()
     problem, cost = open_cost
     radius = problem.car.wheelbase / math.tan(problem.limits.gamma_max)
     space = ompl.base.DubinsStateSpace(radius)
@@ -84,13 +84,13 @@ def test_a_walled_off_goal_cannot_be_reached_from_outside():
 def test_polamp_astar_drops_what_the_map_says_cannot_reach_the_goal():
     """With the map heuristic every successor of a start outside the pen is dropped: the search
     empties at once; with the straight-line one it expands to its limit."""
-    from planners.astar import plan_astar  # the policy loads with the planners
+    from planners import plan  # the policy loads with the planners
 
     problem = Problem(PEN, [10.0, 20.0, 0.0], [60.0, 20.0, 0.0])
-    mapped = plan_astar(problem, max_samples=30, time_limit=120.0)
+    mapped = plan(problem, "astar", max_samples=30, time_limit=120.0)
     assert not mapped.success and "ran out of states" in mapped.message
     assert mapped.samples <= 7  # one expansion: the start's primitives
-    straight = plan_astar(problem, heuristic="euclidean", max_samples=30, time_limit=120.0)
+    straight = plan(problem, "astar", heuristic="euclidean", max_samples=30, time_limit=120.0)
     assert not straight.success and straight.samples > 7
 
 

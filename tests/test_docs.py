@@ -138,24 +138,24 @@ def _field_default(f):
 
 
 def test_planner_page_has_every_planner():
-    from planners.api import PLANNERS
+    from planners.registry import PLANNERS
 
     documented = rows(PLANNER_PAGE.read_text(), "name")
     missing = sorted(set(PLANNERS) - set(documented))
-    assert not missing, f"planners in planners.api.PLANNERS without a row in {PLANNER_PAGE.name}: {missing}"
+    assert not missing, f"planners in planners.registry.PLANNERS without a row in {PLANNER_PAGE.name}: {missing}"
     stale = sorted(set(documented) - set(PLANNERS))
     assert not stale, f"rows in {PLANNER_PAGE.name} for planners PLANNERS no longer has: {stale}"
-    for name, (search, implied) in PLANNERS.items():
+    for name, spec in PLANNERS.items():
         cells = " ".join(documented[name])
-        assert f"`{search.settings_type.__name__}`" in cells, f"{name}: its row must name its settings type"
-        for key, v in implied.items():
+        assert f"`{spec.settings.__name__}`" in cells, f"{name}: its row must name its settings type"
+        for key, v in spec.implied.items():
             assert f"`{key} = {v!r}`" in cells, f"{name}: its row must give the implied setting `{key} = {v!r}`"
 
 
 def _settings_types():
-    from planners.api import PLANNERS
+    from planners.registry import PLANNERS
 
-    return sorted({search.settings_type for search, _ in PLANNERS.values()}, key=lambda t: t.__name__)
+    return sorted({spec.settings for spec in PLANNERS.values()}, key=lambda t: t.__name__)
 
 
 @pytest.mark.parametrize("settings_type", _settings_types(), ids=lambda t: t.__name__)

@@ -11,8 +11,8 @@ from polamp_env.kernel_cache import kernel_cache_dir, sources_hash
 
 LIST_CACHES = """
 import json, importlib
-mods = ["planners", "planners.steer", "planners.astar_cmp", "planners.cost_to_go", "planners.controllers",
-        "planners.problem", "planners.ompl_support", "polamp_env.batched", "polamp_env.core"]
+mods = ["planners", "planners.steer", "planners.baselines.astar_cmp", "planners.cost_to_go", "planners.controllers",
+        "planners.problem", "planners.baselines.ompl_support", "polamp_env.batched", "polamp_env.core"]
 paths = {}
 for name in mods:
     mod = importlib.import_module(name)

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from shapely.geometry import Polygon
 
-from planners import PLANNERS, PlanningError, Problem, plan, uses_policy
-from planners.ompl_support import ompl
-from planners.rrtx_dubins import RRTXDubins, RRTXSettings
+from planners import PLANNERS, PlanningError, Problem, plan
+from planners.baselines.ompl_support import ompl
+from planners.baselines.rrtx_dubins import RRTXDubins, RRTXSettings
+from planners.baselines.sst import SST, CarSpace, SSTSettings
 from planners.search import verify_trajectory
-from planners.sst import SST, CarSpace, SSTSettings
 from polamp_env import core
 from scenarios.kinematics import box_corners, footprint
 from scenarios.scene import Box, NPCScript, Scene
@@ -193,7 +193,7 @@ def test_rrtx_gives_up_on_a_goal_it_cannot_reach():
 # ----------------------------------------------------------------- wiring, bad input
 def test_both_are_planners_without_a_policy():
     assert {"sst", "rrtx-dubins"} <= set(PLANNERS)
-    assert not uses_policy("sst") and not uses_policy("rrtx-dubins")
+    assert not PLANNERS["sst"].takes_policy and not PLANNERS["rrtx-dubins"].takes_policy
     problem = Problem(OPEN, [4.0, 10.0, 0.0], [34.0, 10.0, 0.0])
     for name in ("sst", "rrtx-dubins"):
         with pytest.raises(PlanningError, match="takes no policy"):
@@ -241,7 +241,7 @@ def test_the_cli_runs_them(tmp_path, capsys):
                  "--out", str(tmp_path / "sst")]) == 1  # no plan in 20 samples, but a record of the search
     assert (tmp_path / "sst" / "plan.json").exists() and '"samples": 20' in capsys.readouterr().out
     assert main(["plan", "--planner", "rrtx-dubins", "--checkpoint", "x.zip", "--out", str(tmp_path / "r")]) == 2
-    assert "takes no --checkpoint" in capsys.readouterr().err
+    assert "takes no policy" in capsys.readouterr().err
 
 
 def test_the_sweeps_leave_rrtxs_samples_out_of_the_mean():

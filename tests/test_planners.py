@@ -10,12 +10,10 @@ import pytest
 
 import scenarios
 from agents.policy import STATIC, load_policy
-from planners import env_config_for
-from planners.astar import plan_astar
+from planners import env_config_for, plan, policy_net
 from planners.problem import PlanningError, Problem
 from planners.result import stitch
-from planners.rrt import plan_rrt
-from planners.search import policy_net, verify_trajectory
+from planners.search import verify_trajectory
 from planners.steer import PolicyNet, RLSteer
 from planners.verify import verify_record
 from polamp_env.batched import BatchedParkingEnv
@@ -86,11 +84,11 @@ def test_steer_sees_the_npcs_at_its_start_time(net):
     assert np.abs(early.states[:n] - late.states[:n]).max() > 1e-3
 
 
-@pytest.mark.parametrize("planner", [plan_rrt, plan_astar])
+@pytest.mark.parametrize("planner", ["rrt", "astar"])
 @pytest.mark.parametrize("scene", [OPEN, WALLED], ids=["open", "one-box"])
 def test_planners_solve_simple_scenes(net, planner, scene):
     problem = Problem(scene, START, GOAL)
-    result = planner(problem, net, seed=0, time_limit=60)
+    result = plan(problem, planner, net, seed=0, time_limit=60)
     assert result.success, result.message
     traj = result.trajectory
     np.testing.assert_allclose(traj[0, 1:4], START, atol=1e-9)
@@ -102,7 +100,7 @@ def test_planners_solve_simple_scenes(net, planner, scene):
 
 def test_plans_are_reproducible_by_seed(net):
     problem = Problem(WALLED, START, GOAL)
-    a, b = plan_rrt(problem, net, seed=3), plan_rrt(problem, net, seed=3)
+    a, b = plan(problem, "rrt", net, seed=3), plan(problem, "rrt", net, seed=3)
     assert a.success and b.success
     np.testing.assert_array_equal(a.trajectory, b.trajectory)
     assert a.samples == b.samples
@@ -112,7 +110,7 @@ def test_plan_among_moving_cars_is_verified_and_replays_in_pymunk(net, tmp_path)
     from planners.show import plot_plan, replay
 
     problem = Problem.from_scene("map2-dyn-20", 0)
-    result = plan_rrt(problem, net, seed=0, time_limit=60)
+    result = plan(problem, "rrt", net, seed=0, time_limit=60)
     assert result.success, result.message
     record = result.to_json(problem, tmp_path / "plan.json")
     assert np.asarray(record["npc_poses"]["poses"]).shape == (20, len(result.trajectory), 3)
@@ -186,7 +184,7 @@ def test_a_problem_is_observed_as_the_policy_was_trained():
     assert seen.config == {"lidar": {"predict": [1.0, 2.0]}} and np.array_equal(seen.goal, plain.goal)
     assert seen.for_policy(env_config_for(moving)) is seen  # nothing to change
     assert plain.for_policy(env_config_for(policy_net(STATIC))) is plain
-    result = plan_rrt(plain, moving, max_samples=50, time_limit=None)
+    result = plan(plain, "rrt", moving, max_samples=50, time_limit=None)
     assert result.success and verify_trajectory(result.trajectory, plain).ok
     with pytest.raises(PlanningError, match=r"sets lidar to \{'predict': \[1.0\]\}.*trained with"):
         Problem(OPEN, START, GOAL, config={"lidar": {"predict": [1.0]}}).for_policy(env_config_for(moving))
@@ -205,14 +203,14 @@ def test_a_speed_in_the_tolerance_refuses_a_fast_arrival(net):
     assert len(slow.controls) > len(fast.controls)
     assert not any(within[:-1]) and within[-1] == slow.reached
     with pytest.raises(PlanningError, match="node_speed"):
-        plan_rrt(Problem(OPEN, START, GOAL), net, node_speed=-1.0)
+        plan(Problem(OPEN, START, GOAL), "rrt", net, node_speed=-1.0)
 
 
 def test_with_node_speed_every_node_is_a_stop(net):
     """node_speed: each extension that arrives brakes on to v = 0, so each node of the plan is a
     row at rest reached by one braking row, a = -v / dt within a_max (a gear may change there)."""
     problem = Problem(OPEN, START, GOAL)
-    result = plan_rrt(problem, net, node_speed=0.5, seed=0, time_limit=None, max_samples=300)
+    result = plan(problem, "rrt", net, node_speed=0.5, seed=0, time_limit=None, max_samples=300)
     assert result.success, result.message
     edges = int(result.message.split("(")[1].split()[0])  # "reached the goal (4 edges)"
     _, v, a = result.trajectory[:, 0], result.trajectory[:, 4], result.trajectory[:, 6]
@@ -223,10 +221,10 @@ def test_with_node_speed_every_node_is_a_stop(net):
 
 
 def test_zero_time_budget_is_a_clean_no_plan(net):
-    result = plan_rrt(Problem(OPEN, START, GOAL), net, time_limit=0)
+    result = plan(Problem(OPEN, START, GOAL), "rrt", net, time_limit=0)
     assert not result.success and "time budget" in result.message and len(result.trajectory) == 0
     with pytest.raises(PlanningError, match="time_limit"):
-        plan_rrt(Problem(OPEN, START, GOAL), net, time_limit=-1)
+        plan(Problem(OPEN, START, GOAL), "rrt", net, time_limit=-1)
 
 
 def test_unreachable_goal_is_a_clean_no_plan(net):
@@ -234,8 +232,8 @@ def test_unreachable_goal_is_a_clean_no_plan(net):
     pen = (Box(60.0, 24.0, 0.0, 10.0, 1.0), Box(60.0, 16.0, 0.0, 10.0, 1.0),
            Box(55.5, 20.0, 0.0, 1.0, 7.0), Box(64.5, 20.0, 0.0, 1.0, 7.0))
     problem = Problem(Scene("pen", (70.0, 40.0), boxes=pen), START, [58.5, 20.0, 0.0])
-    for planner in (plan_rrt, plan_astar):
-        result = planner(problem, net, max_samples=60, time_limit=30)
+    for planner in ("rrt", "astar"):
+        result = plan(problem, planner, net, max_samples=60, time_limit=30)
         assert not result.success and ("no plan" in result.message or "ran out of states" in result.message)
 
 
@@ -261,7 +259,6 @@ def test_steer_with_lidar_deltas_is_an_episode_of_the_env():
     import torch
     from stable_baselines3 import PPO
 
-    from planners.search import env_config_for
     from polamp_env.sb3 import PolampVecEnv
 
     config = {"scene": "map2-dyn-20", "task_index": 0, "lidar": {"deltas": True}}
@@ -306,7 +303,7 @@ def test_hold_brakes_to_a_stop_and_is_checked_against_npcs(net):
 
 def test_astar_with_wait_plans_among_moving_cars(net):
     problem = Problem.from_scene("map2-dyn-20", 0)
-    result = plan_astar(problem, net, wait=2.0, time_limit=60)
+    result = plan(problem, "astar", net, wait=2.0, time_limit=60)
     assert result.success, result.message
     assert verify_trajectory(result.trajectory, problem).ok
 
@@ -322,9 +319,9 @@ def test_waiting_lets_a_crossing_car_pass(net):
     problem = Problem(OPEN, [8.0, 20.0, 0.0], [30.0, 20.0, 0.0], (creeper,))
     direct = RLSteer(net, problem).steer(problem.start[None], [0], problem.goal[None])[0]
     assert direct.outcome == "collision"
-    assert not plan_rrt(problem, net, max_samples=0).success
-    for planner in (plan_rrt, plan_astar):
-        result = planner(problem, net, wait=8.0, max_samples=0)
+    assert not plan(problem, "rrt", net, max_samples=0).success
+    for planner in ("rrt", "astar"):
+        result = plan(problem, planner, net, wait=8.0, max_samples=0)
         assert result.success, result.message
         assert verify_trajectory(result.trajectory, problem).ok
         standing = result.trajectory[:, 4] == 0.0

@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 
 from agents.policy import STATIC
-from planners.astar import plan_astar
+from planners import plan
+from planners.policy import env_config_for, policy_net
 from planners.problem import PlanningError, Problem
-from planners.rrt import plan_rrt
-from planners.search import env_config_for, policy_net
 from planners.steer import RLSteer
 from scenarios.scene import NPCScript, Scene
 
@@ -39,14 +38,14 @@ def crossing() -> Problem:
 
 
 # ------------------------------------------------------------------ settings
-@pytest.mark.parametrize("planner", [plan_rrt, plan_astar], ids=["rrt", "astar"])
+@pytest.mark.parametrize("planner", ["rrt", "astar"], ids=["rrt", "astar"])
 @pytest.mark.parametrize("name, value", [
     ("wait", -2), ("wait", math.inf), ("max_samples", -5), ("max_samples", 2.5), ("seed", -1),
     ("node_steps", 0), ("steer_steps", 0), ("tolerance", (0.0, 0.1)), ("node_tolerance", (1.0, -1.0)),
     ("goal_cone", (math.pi / 4,)), ("goal_distance", math.inf)])
 def test_a_bad_shared_setting_is_refused(net, problem, planner, name, value):
     with pytest.raises(PlanningError, match=f"^{name} must be .*, got "):
-        planner(problem, net, **{name: value, **QUICK})
+        plan(problem, planner, net, **{name: value, **QUICK})
 
 
 @pytest.mark.parametrize("name, value", [
@@ -54,7 +53,7 @@ def test_a_bad_shared_setting_is_refused(net, problem, planner, name, value):
     ("goal_bias", 1.5), ("max_bearing", 0.0), ("heading_weight", -1.0), ("turn_margin", 0.0), ("metric", "dubins")])
 def test_a_bad_rrt_setting_is_refused(net, problem, name, value):
     with pytest.raises(PlanningError, match=f"^{name} must be .*, got "):
-        plan_rrt(problem, net, **{name: value, **QUICK})
+        plan(problem, "rrt", net, **{name: value, **QUICK})
 
 
 @pytest.mark.parametrize("name, value", [
@@ -62,7 +61,7 @@ def test_a_bad_rrt_setting_is_refused(net, problem, name, value):
     ("heading_cell", math.nan), ("heuristic", "manhattan"), ("heuristic", None)])
 def test_a_bad_astar_setting_is_refused(net, problem, name, value):
     with pytest.raises(PlanningError, match=f"^{name} must be .*, got "):
-        plan_astar(problem, net, **{name: value, **QUICK})
+        plan(problem, "astar", net, **{name: value, **QUICK})
 
 
 def test_the_messages_say_the_rule(net, problem):
@@ -71,13 +70,13 @@ def test_the_messages_say_the_rule(net, problem):
                              ({"wait": -2}, "wait must be a number of seconds >= 0 (0: never stand still), got -2"),
                              ({"max_samples": -5}, "max_samples must be a whole number >= 0, got -5")]:
         with pytest.raises(PlanningError) as caught:
-            plan_rrt(problem, net, **setting, **QUICK)
+            plan(problem, "rrt", net, **setting, **QUICK)
         assert str(caught.value) == message
 
 
 # ------------------------------------------------------------ planners.plan
 def test_plan_names_the_planners(net, problem):
-    from planners import PLANNERS, plan
+    from planners import PLANNERS
 
     assert list(PLANNERS)[:5] == ["rrt", "astar", "rrt+wait", "astar+wait", "astar-cmp"]  # the baselines follow
     assert {"rrt-es", "rrt-dwa"} <= set(PLANNERS)
@@ -87,7 +86,6 @@ def test_plan_names_the_planners(net, problem):
 
 
 def test_plan_names_an_unknown_setting_and_the_valid_ones(net, problem):
-    from planners import plan
 
     with pytest.raises(PlanningError, match=r"unknown setting 'n_neighbors' for astar; its settings are .*n_steering"):
         plan(problem, "astar", net, n_neighbors=3)
@@ -116,7 +114,6 @@ class Recorder:
 
 @pytest.mark.parametrize("planner", ["rrt+wait", "astar+wait"])
 def test_the_wait_forms_wait_two_seconds_unless_told(net, crossing, planner):
-    from planners import plan
 
     two = Recorder(RLSteer(net, crossing))
     plan(crossing, planner, steer=two, max_samples=0)
@@ -131,7 +128,6 @@ def test_the_wait_forms_wait_two_seconds_unless_told(net, crossing, planner):
 def test_an_injected_steer_plans_as_the_policy_does(net, problem):
     """Same plan from a policy and from the steer the search would have built from it; the
     result counts only this search's rollouts, and the goal attempts use the planner's tolerance."""
-    from planners import plan
 
     steer = RLSteer(net, problem, tolerance=(0.1, 0.01))  # not the planner's: it must not be used for the goal
     steer.rollouts = 1000
@@ -143,7 +139,6 @@ def test_an_injected_steer_plans_as_the_policy_does(net, problem):
 
 
 def test_a_steer_without_the_interface_is_refused(net, problem):
-    from planners import plan
 
     with pytest.raises(PlanningError, match=r"steer must have RLSteer's interface.*object lacks steer, hold, rollouts"):
         plan(problem, steer=object())
@@ -155,7 +150,7 @@ def test_a_steer_without_the_interface_is_refused(net, problem):
 def test_a_policy_of_an_unknown_kind_is_refused(problem):
     with pytest.raises(PlanningError, match=r"policy must be a PolicyNet, an SB3 PPO model, a checkpoint path "
                                             r"or None .*, got int 42"):
-        plan_rrt(problem, 42, **QUICK)
+        plan(problem, "rrt", 42, **QUICK)
 
 
 @pytest.fixture(scope="module")

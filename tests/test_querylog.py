@@ -11,8 +11,9 @@ import pytest
 import scenarios
 from agents.policy import STATIC
 from planners import Problem, plan
+from planners.policy import policy_net
 from planners.querylog import KINDS, QueryLog
-from planners.search import SearchSettings, policy_net
+from planners.search import SearchSettings
 from planners.steer import OUTCOMES, RLSteer
 from polamp_env.batched import BatchedParkingEnv
 from scenarios.io import check_scene

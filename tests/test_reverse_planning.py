@@ -250,7 +250,7 @@ class LatticeSteer:
         self.problem, self.expansions, self.rollouts = problem, expansions, 0
 
     def steer(self, starts, first_steps, targets, tolerance=None, max_steps=None):
-        from planners.astar_cmp import solve_local
+        from planners.baselines.astar_cmp import solve_local
         from planners.steer import Segment
 
         out = []

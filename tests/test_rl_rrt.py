@@ -217,7 +217,7 @@ def test_the_cli_asks_rl_rrt_for_a_ddpg_checkpoint(tmp_path, capsys):
     out = str(tmp_path / "p")
     assert main(["plan", "--planner", "rl-rrt", "--out", out]) == 2
     err = capsys.readouterr().err
-    assert "rl-rrt steers with a DDPG policy and none ships with the package: give a checkpoint" in err
+    assert "RL-RRT steers with a DDPG policy and none ships with the package: give a checkpoint" in err
     assert main(["plan", "--planner", "rl-rrt", "--checkpoint", str(STATIC), "--out", out]) == 2
     assert "RL-RRT steers with a DDPG policy; this is a PPO policy" in capsys.readouterr().err
     scripted_ddpg().save(tmp_path / "ddpg.zip")

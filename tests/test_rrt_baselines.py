@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from planners import PlanningError, Problem, plan, settings_for, uses_policy
+from planners import PLANNERS, PlanningError, Problem, plan, settings_for
+from planners.baselines.rrt_baselines import DWASettings, ESSettings
 from planners.controllers import exp_stab, polar_errors
 from planners.result import stitch
-from planners.rrt_baselines import DWASettings, ESSettings
 from planners.search import verify_trajectory
 from planners.steer import DWASteer, ExpStabSteer
 from polamp_env import core
@@ -216,7 +216,7 @@ def test_settings_and_names():
     assert isinstance(s, DWASettings) and s.tolerance == (0.5, math.pi) and s.node_tolerance[1] == math.pi
     assert isinstance(settings_for("rrt-es", max_samples=10), ESSettings)
     assert (s.n_neighbors, s.extend_radius, s.goal_distance) == (5, 10.0, 30.0)
-    assert not uses_policy("rrt-es") and not uses_policy("rrt-dwa") and uses_policy("rrt")
+    assert not PLANNERS["rrt-es"].takes_policy and not PLANNERS["rrt-dwa"].takes_policy and PLANNERS["rrt"].takes_policy
 
 
 @pytest.mark.parametrize("planner, name, value", [
@@ -256,7 +256,7 @@ def test_the_cli_knows_them_and_refuses_a_checkpoint(tmp_path, capsys):
     assert main(["plan", "--planner", "rrt-es", "--max-samples", "-5", "--out", str(tmp_path / "p")]) == 2
     assert "max_samples must be a whole number >= 0, got -5" in capsys.readouterr().err
     assert main(["plan", "--planner", "rrt-dwa", "--checkpoint", "x.zip", "--out", str(tmp_path / "p")]) == 2
-    assert "rrt-dwa steers with its own controller; it takes no --checkpoint" in capsys.readouterr().err
+    assert "rrt-dwa steers with its own controller; it takes no policy" in capsys.readouterr().err
 
 
 def test_a_sweep_hands_them_no_policy(tmp_path):

@@ -10,10 +10,11 @@ import pytest
 from agents.policy import DYNAMIC, REVERSE, SHIPPED, STATIC
 from planners import plan, settings_for
 from planners.astar import POLAMPAStar
+from planners.policy import policy_net
 from planners.problem import PlanningError, Problem
 from planners.querylog import QueryLog
 from planners.rrt import POLAMPRRT
-from planners.search import policy_net, verify_trajectory
+from planners.search import verify_trajectory
 from planners.steer import COLLISION, OUTCOMES, RLSteer, Segment
 from scenarios.scene import Box, Scene
 

@@ -23,6 +23,7 @@ from polamp_env.tasks import ConfigError, TaskSource
 from polamp_env.traffic import Traffic
 from polamp_env.world import World
 from scenarios import kinematics
+from scenarios.tolerance import GoalTolerance
 
 # highway-env's own defaults that describe its road simulation, which this env does not have:
 # its observation/action factories (our observation type is PolampObservation, our action is
@@ -222,8 +223,7 @@ class PolampParkingEnv(AbstractEnv):
         collided = self.world.robot_collides()
         self._distance = self._goal_distance()
         last_rho, self._rho = self._rho, core.progress_distance(self.state, self.goal, self.shaping)
-        tol = self.config["goal_tolerance"]
-        tolerance = np.array([tol["distance"], tol["heading"], -1.0 if tol["speed"] is None else tol["speed"]])
+        tolerance = GoalTolerance.of(self.config["goal_tolerance"]).array()
         success = not collided and bool(core.goal_reached(self.state, self.goal, tolerance))
         self._step_facts = (success, collided, last_rho, self._rho, float(self.state[3]), wanted[0])
 

@@ -60,6 +60,7 @@ from planners.search import (
     verify_trajectory,
 )
 from polamp_env import core
+from scenarios.tolerance import TRAIN_TOLERANCE, GoalTolerance
 
 # what a rollout ended with
 RAN, HIT, GOAL, HORIZON, MISSED = 0, 1, 2, 3, 4
@@ -307,7 +308,7 @@ class _Lattice:
         settings.check()
         self.problem, self.s = problem, settings
         self.start, self.first_step, self.goal = start, int(first_step), goal
-        self.tol = np.array([tolerance[0], tolerance[1], tolerance[2] if len(tolerance) > 2 else -1.0])
+        self.tol = GoalTolerance.of(tolerance).array()
         p = problem.params
         self.p = p
         self.p_npc = p.copy()
@@ -562,7 +563,6 @@ class AStarCMP:
 
     name = "A*-CMP"
     settings_type = CMPSettings
-    ignores_policy = True  # planners.api.steers_with_policy: the gear comes from the problem, not the policy
 
     def __init__(self, problem: Problem, policy=None, settings: CMPSettings | None = None, *, steer=None) -> None:
         settings = CMPSettings() if settings is None else settings
@@ -587,14 +587,8 @@ class AStarCMP:
         return PlanResult(success=False, trajectory=np.zeros((0, 8)), time_to_reach=None, message=why, **common)
 
 
-def plan_astar_cmp(problem: Problem, **settings) -> PlanResult:
-    """A*-CMP on ``problem``: ``planners.plan(problem, "astar-cmp", **settings)``."""
-    from planners.api import plan  # the api imports this module
 
-    return plan(problem, "astar-cmp", **settings)
-
-
-def solve_local(problem: Problem, start_state, first_step: int, target, tolerance=(0.3, math.pi / 18),
+def solve_local(problem: Problem, start_state, first_step: int, target, tolerance=TRAIN_TOLERANCE.pair,
                 time_limit: float | None = 10.0, **settings) -> LocalPlan | None:
     """Plan from ``start_state`` (x, y, theta[, v, gamma]) at step ``first_step`` of
     ``problem``'s NPC clock to ``target`` (x, y, theta[, v, gamma]) within ``tolerance``

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm.auto import tqdm
 
-from planners.ompl_support import (
+from planners.baselines.ompl_support import (
     OMPLPlanner,
     OMPLSettings,
     car_free,
@@ -358,9 +358,3 @@ def _time_objective(lib, car: CarSpace):
 
     return TimeDriven(car.si)
 
-
-def plan_sst(problem: Problem, **settings) -> PlanResult:
-    """SST* on ``problem``: ``planners.plan(problem, "sst", **settings)``."""
-    from planners.api import plan  # the api imports this module
-
-    return plan(problem, "sst", **settings)

@@ -71,7 +71,6 @@ class OMPLPlanner:
 
     name = "OMPL"
     settings_type: type[OMPLSettings] = OMPLSettings
-    takes_policy = False  # planners.api.uses_policy: the CLI and the sweeps hand it none
 
     def __init__(self, problem: Problem, policy=None, settings: OMPLSettings | None = None, *, steer=None) -> None:
         settings = self.settings_type() if settings is None else settings

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm.auto import tqdm
 
-from planners.ompl_support import (
+from planners.baselines.ompl_support import (
     OMPLPlanner,
     OMPLSettings,
     car_free,
@@ -55,7 +55,6 @@ from planners.ompl_support import (
     ompl,
     seed_ompl,
 )
-from planners.problem import Problem
 from planners.result import PlanResult
 from planners.search import is_non_negative, is_positive, is_whole, require, verify_trajectory
 from polamp_env import core
@@ -291,9 +290,3 @@ class RRTXDubins(OMPLPlanner):
         return PlanResult(success=False, trajectory=np.zeros((0, 8)), time_to_reach=None,
                           message=f"{outcome} ({about})", **common)
 
-
-def plan_rrtx_dubins(problem: Problem, **settings) -> PlanResult:
-    """RRTX-Dubins on ``problem``: ``planners.plan(problem, "rrtx-dubins", **settings)``."""
-    from planners.api import plan  # the api imports this module
-
-    return plan(problem, "rrtx-dubins", **settings)

@@ -26,11 +26,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
 
+from planners.policy import PolicyLike
 from planners.problem import PlanningError, Problem
 from planners.rrt import POLAMPRRT, RRTSettings
-from planners.search import PolicyLike, Steer, is_number, is_positive, is_whole, require
+from planners.search import Steer, is_number, is_positive, is_whole, require
 from planners.steer import DWASteer, ExpStabSteer
 
 
@@ -105,8 +105,6 @@ class DWASettings(RRTSettings):
 
 class _ControllerRRT(POLAMPRRT):
     """POLAMP-RRT whose steer is a classical controller (its settings' ``make_steer``), not a policy."""
-
-    takes_policy: ClassVar[bool] = False
 
     def __init__(self, problem: Problem, policy: PolicyLike = None, settings: RRTSettings | None = None, *,
                  steer: Steer | None = None) -> None:

@@ -14,33 +14,16 @@ It takes only a DDPG policy (a checkpoint of ``polamp train --algo ddpg``, a DDP
 PolicyNet); none ships with the package (the repository's ``agents/checkpoints/ddpg/`` holds the
 trained agents), so it has no default, and a PPO policy is refused (plan that with
 "rrt"). POLAMP's planners in turn refuse a DDPG policy, so a result named "rrt" always means the
-paper's POLAMP-RRT.
+paper's POLAMP-RRT. Those refusals are the registry's (``planners.registry``: its policy is "ddpg").
 """
 
 from __future__ import annotations
 
-from typing import ClassVar
-
-from planners.problem import PlanningError, Problem
-from planners.result import PlanResult
 from planners.rrt import POLAMPRRT
-from planners.search import PolicyLike
 
 
 class RLRRT(POLAMPRRT):
+    """POLAMP-RRT under its own name, so that its results say RL-RRT."""
+
     name = "RL-RRT"
-    policy_algo: ClassVar[str] = "ddpg"
 
-    def make_steer(self, policy: PolicyLike):
-        if policy is None:
-            raise PlanningError("RL-RRT steers with a DDPG policy and none ships with the package: give a DDPG "
-                                "checkpoint (polamp plan --checkpoint X.zip): one of the repository's "
-                                "agents/checkpoints/ddpg/, or one trained with polamp train --algo ddpg")
-        return super().make_steer(policy)
-
-
-def plan_rl_rrt(problem: Problem, policy: PolicyLike, **settings) -> PlanResult:
-    """RL-RRT on ``problem``: ``planners.plan(problem, "rl-rrt", policy, **settings)``."""
-    from planners.api import plan  # the api imports this module
-
-    return plan(problem, "rl-rrt", policy, **settings)
