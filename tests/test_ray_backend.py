@@ -110,8 +110,7 @@ def test_without_ray_the_backend_says_how_to_install_it(tmp_path, monkeypatch, c
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray now fails, as without the extra
     with pytest.raises(RayMissing, match=r'pip install "polamp\[ray\]"'):
         require_ray()
-    args = sweeps.sweep_parser("doc", "r.jsonl", 1, 1).parse_args(
-        ["--backend", "ray", "--results", str(tmp_path / "r.jsonl")])
+    args = sweeps.sweep_parser("doc", tmp_path / "r.jsonl", tmp_path / "B.md", 1, 1).parse_args(["--backend", "ray"])
     with pytest.raises(SystemExit, match=r'needs Ray, which is not installed: pip install "polamp\[ray\]"'):
         sweeps.sweep(QUERIES, args)
     assert not (tmp_path / "r.jsonl").exists()
