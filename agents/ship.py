@@ -14,7 +14,9 @@ from pathlib import Path
 import polamp_env.config as env_config
 from agents.evaluate import evaluate, sb3_policy
 from agents.policy import OPTIMIZER_ENTRY, SHIPPED, load_policy, write_weights_only
-from agents.train import TrainSettings, policy_env, run_init_steps, stage as make_stage, with_tolerance
+from agents.runs import run_init_steps
+from agents.settings import PPOSettings
+from agents.stages import policy_env, stage as make_stage, with_tolerance
 
 PAPER = "success_paper_tolerance"  # a validation's success at the paper's tolerance, in state.json's best
 
@@ -45,7 +47,7 @@ def ship(run_dir: str | Path, stage_name: str, command: str, out: Path = SHIPPED
     timesteps = state["timesteps"] if latest else state["best"][stage_name]["timesteps"]
     init_steps = run_init_steps(state) or 0
     extra = state["settings"].get("extra", {})
-    trained = policy_env([stage_name], TrainSettings(extra=extra))  # the stage's car with the run's options
+    trained = policy_env([stage_name], PPOSettings(extra=extra))  # the stage's car with the run's options
     write_weights_only(source, out, env_overrides=trained)  # the file says which env its policy observes
     model = load_policy(out, *env_config.spaces(env_config.resolve(env_config.default_config(), trained)))
     current = make_stage(stage_name, 1)

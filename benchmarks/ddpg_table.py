@@ -35,7 +35,7 @@ RESULTS = Path(__file__).resolve().parent / "results" / "ddpg_table.json"
 SHIPPED = ROOT / "agents" / "checkpoints" / "ddpg"  # the agents' shipped best checkpoints, <run>.zip
 SECTION = "ddpg_table"
 TOLERANCE = 0.3  # m: the paper's training tolerance, at which its agents' SR is given
-# steps per stage: with TrainSettings' DDPG defaults (128 envs, 16 gradient steps of 256 per vec
+# steps per stage: with DDPGSettings' defaults (128 envs, 16 gradient steps of 256 per vec
 # step) training ran at about 530 steps/s on one core here beside a PPO campaign (580 with its
 # validations; docs/training/ddpg.md), so a 5M-step stage takes about 2.6 h
 BUDGET = 5_000_000
@@ -101,7 +101,7 @@ def evaluate_agent(agent: Agent, checkpoint: Path) -> dict:
     """The agent's checkpoint on its stage's validation sets, as a results entry."""
     from agents.evaluate import evaluate, sb3_policy
     from agents.policy import algo_of, load_policy, trained_env_config
-    from agents.train import stage
+    from agents.stages import stage
 
     model = load_policy(checkpoint)
     if algo_of(model) != "ddpg":

@@ -3,7 +3,7 @@ each policy is good for, measured in one place rather than in each run's own log
 
     NUMBA_NUM_THREADS=1 python benchmarks/policy_sets.py [--policies a.zip,b.zip] [--sets empty,static]
 
-The sets are the stages' validation sets (``agents.train.stage``): the empty stage's 500 tasks
+The sets are the stages' validation sets (``agents.stages.stage``): the empty stage's 500 tasks
 (no walls, as it trains), the 240 static fragments, the 240 one-NPC fragments, the traffic set
 (1-11 moving cars), the planners' logged queries, twelve 40 x 40 m windows of Map2 and Map3 that
 no stage trains on, the reverse stage's goals all around and the lots stage's small stall lots
@@ -24,13 +24,13 @@ from pathlib import Path
 
 from agents.evaluate import evaluate, sb3_policy
 from agents.policy import DYNAMIC, LOTS, REVERSE, SHIPPED, STATIC, load_policy, trained_env_config
-from agents.train import QUERY_VALIDATION, stage
+from agents.stages import QUERY_VALIDATION, stage
 from polamp.sweeps import checkpoint_id
 from report import BENCHMARKS_MD, ROOT, machine_line, shown, write_section
 
 RESULTS = ROOT / "benchmarks" / "results" / "policy_sets.json"
 TOLERANCE = (0.3, math.radians(10.0))  # the paper's: 0.3 m, 10 degrees
-MAX_STEPS = 300  # the training's episode limit (TrainSettings.max_steps)
+MAX_STEPS = 300  # the training's episode limit (Schedule.max_steps)
 POLICIES = (SHIPPED, STATIC, DYNAMIC, REVERSE, LOTS)
 WINDOWS = [f"map{m}-window{k}" for m in (2, 3) for k in range(6)]
 
@@ -121,7 +121,7 @@ def main() -> None:
         "## The shipped policies on every validation set (`python benchmarks/policy_sets.py`)\n\n"
         f"Success at {tol} (collisions, the share of episodes that drove backwards faster than 0.5 m/s where "
         f"any did, tasks), each policy in the env its checkpoint records; the sets are the "
-        "curriculum's validation sets (`agents.train.stage`) and 40 x 40 m windows of Map2 and Map3 that no stage "
+        "curriculum's validation sets (`agents.stages.stage`) and 40 x 40 m windows of Map2 and Map3 that no stage "
         f"trains on (their tasks are not checked for solvability). {machine_line()}.\n\n{table}\n"))
 
 

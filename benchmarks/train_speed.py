@@ -21,7 +21,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from tqdm import tqdm
 
-from agents.train import TrainSettings
+from agents.settings import PPOSettings
 from polamp_env.batched import BatchedParkingEnv
 from polamp_env.sb3 import PolampVecEnv
 from report import BENCHMARKS_MD, machine_line, write_section
@@ -80,7 +80,7 @@ class FreeVecEnv(VecEnv):
     def seed(self, seed=None): return [None] * self.num_envs
 
 
-def ppo_steps_per_second(venv: VecEnv, steps: int, s: TrainSettings) -> float:
+def ppo_steps_per_second(venv: VecEnv, steps: int, s: PPOSettings) -> float:
     model = PPO("MlpPolicy", venv, n_steps=s.n_steps, batch_size=s.batch_size, n_epochs=s.n_epochs,
                 learning_rate=s.learning_rate, policy_kwargs={"net_arch": list(s.net_arch)}, seed=0, device="cpu")
     model.learn(s.n_steps * venv.num_envs)  # warm-up: compile, allocate
@@ -101,7 +101,7 @@ def main() -> None:
     for n_boxes, n in tqdm([(b, n) for b in (12, 60) for n in (16, 64, 256)], desc="batched env"):
         sps = batched_steps_per_second(scenes[n_boxes], n, args.seconds)
         lines.append(f"| {n_boxes} | {n} | {sps:,.0f} |")
-    s = TrainSettings()
+    s = PPOSettings()
     venv = VecMonitor(PolampVecEnv(BatchedParkingEnv(s.n_envs, {"scene": scenes[12]})))
     ours = ppo_steps_per_second(venv, args.ppo_steps, s)
     free = ppo_steps_per_second(FreeVecEnv(venv), args.ppo_steps, s)

@@ -52,20 +52,25 @@ def _video(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     import math
 
-    from agents.train import TrainSettings, train
+    from agents.settings import train_settings
+    from agents.train import train
 
-    settings = TrainSettings(n_envs=args.envs, batch_size=args.batch_size, n_epochs=args.epochs,
-                             learning_rate=args.learning_rate, final_learning_rate=args.final_learning_rate,
-                             eval_every=args.eval_every, stage_budget=args.stage_budget, seed=args.seed,
-                             stages=tuple(args.stages.split(",")), curriculum=not args.no_curriculum,
-                             extra=json.loads(args.env_config), gamma=args.gamma, ent_coef=args.ent_coef,
-                             normalize_reward=args.normalize_reward, goal_bearing=math.radians(args.goal_bearing),
-                             init_from=None if args.init_from is None else str(args.init_from),
-                             critic_warmup=args.critic_warmup, start_tolerance=args.start_tolerance,
-                             algo=args.algo, orientation=not args.no_orientation, buffer_size=args.buffer_size,
-                             learning_starts=args.learning_starts, gradient_steps=args.gradient_steps,
-                             action_noise=args.action_noise,
-                             bc_demos=None if args.bc_demos is None else str(args.bc_demos), bc_steps=args.bc_steps)
+    try:  # the other algorithm's options do not apply to this one's settings
+        settings = train_settings(
+            args.algo, n_envs=args.envs, batch_size=args.batch_size, n_epochs=args.epochs,
+            learning_rate=args.learning_rate, final_learning_rate=args.final_learning_rate,
+            eval_every=args.eval_every, stage_budget=args.stage_budget, seed=args.seed,
+            stages=tuple(args.stages.split(",")), curriculum=not args.no_curriculum, extra=json.loads(args.env_config),
+            gamma=args.gamma, ent_coef=args.ent_coef, normalize_reward=args.normalize_reward,
+            goal_bearing=math.radians(args.goal_bearing),
+            init_from=None if args.init_from is None else str(args.init_from), critic_warmup=args.critic_warmup,
+            start_tolerance=args.start_tolerance, orientation=not args.no_orientation,
+            buffer_size=args.buffer_size, learning_starts=args.learning_starts, gradient_steps=args.gradient_steps,
+            action_noise=args.action_noise, bc_demos=None if args.bc_demos is None else str(args.bc_demos),
+            bc_steps=args.bc_steps)
+    except ValueError as exc:
+        print(f"polamp train: {exc}", file=sys.stderr)
+        return 2
     if args.seeds is None:
         if args.backend != "local" or args.ray_address is not None:
             print("polamp train: --backend and --ray-address go with --seeds (one run folder per seed)",
@@ -74,8 +79,8 @@ def _train(args: argparse.Namespace) -> int:
         state = train(args.run, settings)
         print(json.dumps(state["stages"], indent=2))
         return 0
-    from agents.train import train_seeds
     from polamp.ray_backend import RayMissing, require_ray
+    from polamp.seeds import train_seeds
 
     try:
         seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
@@ -253,9 +258,10 @@ def main(argv: list[str] | None = None) -> int:
                        help="success ignores the goal's heading (the paper's w/o-theta DDPG agents)")
     train.add_argument("--run", type=Path, default=Path("runs/polamp"), help="run folder (checkpoints, logs)")
     train.add_argument("--stages", default="empty,static,dynamic",
-                       help="comma-separated, in order, of empty, static, dynamic, traffic, queries (forward) or "
-                            "reverse-near, reverse, reverse-corridor, lots, lot-arcs, lot-stops (reverse gear; static "
-                            "joins them with --env-config '{\"reverse\": true}')")
+                       help="comma-separated, in order, of empty, static, dynamic, traffic, queries, dense (forward; "
+                            "dense: queries with 5-30 cars in place of traffic's 0-10) or reverse-near, reverse, "
+                            "reverse-corridor, lots, lot-arcs, lot-stops (reverse gear; static joins them with "
+                            "--env-config '{\"reverse\": true}')")
     train.add_argument("--envs", type=int, default=128)
     train.add_argument("--batch-size", type=int, default=256, help="PPO minibatch")
     train.add_argument("--epochs", type=int, default=5, help="PPO epochs per rollout")

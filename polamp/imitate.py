@@ -23,7 +23,9 @@ import torch
 
 from agents.imitation import behaviour_clone
 from agents.policy import stamp_env_config
-from agents.train import TOLERANCES, TrainSettings, new_model, policy_env, stage, stage_env, validate
+from agents.settings import TOLERANCES, PPOSettings
+from agents.stages import policy_env, stage, stage_env, validate
+from agents.train import new_model
 from planners.expert import Demos, expert_demos
 
 
@@ -53,8 +55,8 @@ def imitate(run_dir: str | Path, settings: ImitationSettings, log=print) -> dict
     settings_path.write_text(json.dumps(wanted, indent=2))
     env_config = dict(settings.env)
     stages = [stage(name) for name in settings.stage.split(",")]
-    train_settings = TrainSettings(stages=tuple(c.name for c in stages), extra=env_config,
-                                   init_from=settings.init_from, seed=settings.seed)
+    train_settings = PPOSettings(stages=tuple(c.name for c in stages), extra=env_config,
+                                 init_from=settings.init_from, seed=settings.seed)
     car = policy_env(stages, train_settings)  # refuses stages of two cars (say, one with reverse gear)
     demos_path = run / "demos.npz"
     started = time.time()

@@ -14,7 +14,9 @@ from stable_baselines3 import PPO
 import polamp_env.config as env_config
 from agents.evaluate import evaluate, sb3_policy
 from agents.policy import CheckpointError, load_policy
-from agents.train import TrainSettings, empty_tasks, train
+from agents.settings import train_settings
+from agents.stages import empty_tasks
+from agents.train import train
 from polamp.cli import main
 from scenarios.scene import Scene, Task
 
@@ -61,7 +63,7 @@ def test_checkpoint_with_wrong_spaces_is_refused(tmp_path):
 
 def test_short_training_improves_the_return(tmp_path):
     val = empty_tasks("empty-val", 100, 2026)
-    settings = TrainSettings(n_envs=32, n_steps=64, batch_size=1024, eval_every=40_960, stage_budget=81_920,
+    settings = train_settings(n_envs=32, n_steps=64, batch_size=1024, eval_every=40_960, stage_budget=81_920,
                              stages=("empty",), seed=3, n_empty_tasks=2000)
     untrained = PPO("MlpPolicy", gym.make("polamp-parking-v0"), seed=3, policy_kwargs={"net_arch": [256, 256]})
     before = evaluate(sb3_policy(untrained), val).mean_return
@@ -71,7 +73,7 @@ def test_short_training_improves_the_return(tmp_path):
     after = evaluate(sb3_policy(model), val).mean_return
     assert after > before + 7.0, (before, after)  # measured: -30.0 -> -15.8 at 82k steps
     # running it again continues from the saved state instead of starting over
-    settings_more = TrainSettings(**{**vars(settings), "stage_budget": 122_880})
+    settings_more = train_settings(**{**vars(settings), "stage_budget": 122_880})
     state2 = train(tmp_path / "run", settings_more, log=lambda *a: None)
     assert state2["timesteps"] >= state["timesteps"] + 40_960
 
@@ -111,7 +113,7 @@ def test_init_from_a_shorter_observation_keeps_the_policy():
 def test_every_stage_names_shipped_task_sets(name):
     """A stage that names a missing set would fail hours into a run: each one is shipped."""
     import scenarios
-    from agents.train import stage
+    from agents.stages import stage
 
     current = stage(name)
     names = set(current.train) | set(current.validation) | {s for sets in current.report.values() for s in sets}
@@ -122,44 +124,53 @@ def test_every_stage_names_shipped_task_sets(name):
         assert len(queries) == 13 and not any(s.startswith(("map2", "map3")) for s in current.train)
 
 
+def test_the_dense_stage_is_the_queries_stage_with_dense_traffic():
+    from agents.stages import stage
+
+    dense, queries = stage("dense"), stage("queries")
+    assert [s.replace("-dense-", "-traffic-") for s in dense.train] == queries.train != dense.train
+    assert (dense.validation, dense.target, dense.env) == (queries.validation, queries.target, queries.env)
+    assert dense.report == {**queries.report, "dense": [f"fragment{k}-dense-val" for k in range(12)]}
+
+
 def test_start_tolerance_starts_the_schedule_there(tmp_path):
     """--start-tolerance 0.3: the first validation is at 0.3 m, with the last step's learning
     rate; a value not in the schedule, or a resume asking for another one, is refused."""
-    from agents.train import TOLERANCES
+    from agents.settings import TOLERANCES
 
-    settings = TrainSettings(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512,
+    settings = train_settings(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512,
                              stages=("empty",), n_empty_tasks=200, start_tolerance=0.3, final_learning_rate=5e-5)
     state = train(tmp_path / "run", settings, log=lambda *a: None)
     first = state["history"][0]
     assert first["tolerance"] == 0.3 and first["learning_rate"] == 5e-5
     assert first["success"] == first["success_paper_tolerance"]
     with pytest.raises(ValueError, match="not a step of the schedule; its steps are 1, 0.6, 0.45, 0.3 m"):
-        train(tmp_path / "other", TrainSettings(start_tolerance=0.5), log=lambda *a: None)
+        train(tmp_path / "other", train_settings(start_tolerance=0.5), log=lambda *a: None)
     assert not (tmp_path / "other" / "state.json").exists()
     with pytest.raises(ValueError, match="start_tolerance = 0.3"):
-        train(tmp_path / "run", TrainSettings(**{**vars(settings), "start_tolerance": TOLERANCES[0][0]}),
+        train(tmp_path / "run", train_settings(**{**vars(settings), "start_tolerance": TOLERANCES[0][0]}),
               log=lambda *a: None)
 
 
 def test_cloning_during_training_is_part_of_the_run(tmp_path):
     """--bc-demos: the run records the demonstrations' sha256, and a resume with another file (or
     none) is refused rather than mixed into the same run."""
-    from agents.train import file_sha256
+    from agents.runs import file_sha256
 
     rng = np.random.default_rng(0)
     demos = tmp_path / "demos.npz"
     np.savez(demos, obs=rng.uniform(-1, 1, (64, 49)).astype(np.float32), actions=np.zeros((64, 2), np.float32))
-    settings = TrainSettings(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512,
+    settings = train_settings(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512,
                              stages=("empty",), n_empty_tasks=200, bc_demos=str(demos), bc_steps=2)
     state = train(tmp_path / "run", settings, log=lambda *a: None)
     assert state["bc_demos_sha256"] == file_sha256(demos) and state["settings"]["bc_steps"] == 2
     other = tmp_path / "other.npz"
     np.savez(other, obs=np.ones((64, 49), np.float32), actions=np.zeros((64, 2), np.float32))
     with pytest.raises(ValueError, match="bc_demos"):
-        train(tmp_path / "run", TrainSettings(**{**vars(settings), "bc_demos": str(other)}), log=lambda *a: None)
+        train(tmp_path / "run", train_settings(**{**vars(settings), "bc_demos": str(other)}), log=lambda *a: None)
     np.savez(demos, obs=np.ones((64, 49), np.float32), actions=np.zeros((64, 2), np.float32))  # same name
     with pytest.raises(ValueError, match="sha256 differs"):
-        train(tmp_path / "run", TrainSettings(**{**vars(settings), "stage_budget": 1024}), log=lambda *a: None)
+        train(tmp_path / "run", train_settings(**{**vars(settings), "stage_budget": 1024}), log=lambda *a: None)
 
 
 def test_a_checkpoint_carries_the_env_it_was_trained_in(tmp_path):
@@ -174,7 +185,7 @@ def test_a_checkpoint_carries_the_env_it_was_trained_in(tmp_path):
     from planners import PlanningError, Problem, env_config_for, policy_net
 
     predict = {"lidar": {"predict": [1.0, 2.0]}}
-    settings = TrainSettings(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512,
+    settings = train_settings(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512,
                              stages=("empty",), n_empty_tasks=200, extra=predict)
     train(tmp_path / "run", settings, log=lambda *a: None)
     assert trained_env_config(load_policy(tmp_path / "run" / "latest.zip")) == predict
@@ -211,12 +222,12 @@ def test_a_run_continued_from_a_copied_latest_counts_its_lineage_steps(tmp_path)
     """A campaign moves to a new machine as its latest weights (``ship(latest=True)``): the run
     continued from that copy (a new folder) records the steps behind it, the next copy adds its
     own, and a checkpoint nobody recorded says None rather than 0."""
+    from agents.runs import checkpoint_steps
     from agents.ship import ship
-    from agents.train import checkpoint_steps
 
     tiny = dict(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=1024, stages=("empty",),
                 n_empty_tasks=200)
-    first = train(tmp_path / "a", TrainSettings(**tiny), log=lambda *a: None)
+    first = train(tmp_path / "a", train_settings(**tiny), log=lambda *a: None)
     assert first["init_steps"] == 0 and first["timesteps"] == 1024  # 2 rollouts of 8 x 64
     assert checkpoint_steps(tmp_path / "a" / "latest.zip") == 1024
     assert checkpoint_steps(tmp_path / "a" / "best-empty.zip") == first["best"]["empty"]["timesteps"]
@@ -224,7 +235,7 @@ def test_a_run_continued_from_a_copied_latest_counts_its_lineage_steps(tmp_path)
     assert (record["timesteps"], record["init_steps"], record["lineage_timesteps"]) == (1024, 0, 1024)
     assert checkpoint_steps(tmp_path / "copies" / "a.zip") == 1024
 
-    second = train(tmp_path / "b", TrainSettings(**{**tiny, "stage_budget": 512,
+    second = train(tmp_path / "b", train_settings(**{**tiny, "stage_budget": 512,
                                                     "init_from": str(tmp_path / "copies" / "a.zip")}),
                    log=lambda *a: None)
     assert second["init_steps"] == 1024 and second["timesteps"] == 512
@@ -245,7 +256,7 @@ def test_a_best_is_not_shipped_over_a_better_one_of_its_stage(tmp_path, capsys):
 
     tiny = dict(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512, stages=("empty",),
                 n_empty_tasks=200)
-    train(tmp_path / "run", TrainSettings(**tiny), log=lambda *a: None)
+    train(tmp_path / "run", train_settings(**tiny), log=lambda *a: None)
     out = tmp_path / "shipped" / "agent.zip"
     record = ship(tmp_path / "run", "empty", command="first", out=out)
     assert record["stage"] == "empty"
@@ -284,7 +295,7 @@ def test_a_stop_request_catches_one_signal_and_a_second_stops_at_once():
     import os
     import signal
 
-    from agents.train import StopRequest
+    from agents.runs import StopRequest
 
     before = signal.getsignal(signal.SIGTERM)
     lines = []
@@ -321,13 +332,13 @@ def test_sigterm_mid_interval_saves_the_run_and_the_rerun_validates_at_the_same_
     import subprocess
     import sys
 
-    from agents.train import checkpoint_steps
+    from agents.runs import checkpoint_steps
 
     # PPO rollouts of 8 x 64 = 512 steps, DDPG steps of 8; an interval of 40 PPO rollouts
     tiny = dict(algo=algo, n_envs=8, n_steps=64, batch_size=64 if algo == "ddpg" else 512, eval_every=20_480,
                 stage_budget=20_480, stages=("empty",), n_empty_tasks=200, learning_starts=256, gradient_steps=1)
-    code = (f"from agents.train import TrainSettings, train; "
-            f"train({str(tmp_path / 'run')!r}, TrainSettings(**{tiny!r}), log=lambda *a: print(*a, flush=True))")
+    code = (f"from agents.settings import train_settings; from agents.train import train; "
+            f"train({str(tmp_path / 'run')!r}, train_settings(**{tiny!r}), log=lambda *a: print(*a, flush=True))")
     child = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     step = 512 if algo == "ppo" else 8  # what it learned from: whole rollouts (PPO) or steps (DDPG)
     seen = ""
@@ -344,6 +355,6 @@ def test_sigterm_mid_interval_saves_the_run_and_the_rerun_validates_at_the_same_
     assert load_policy(tmp_path / "run" / "latest.zip").num_timesteps == state["timesteps"]
     assert (tmp_path / "run" / "replay.pkl").exists() == (algo == "ddpg")
 
-    final = train(tmp_path / "run", TrainSettings(**tiny), log=lambda *a: None)
+    final = train(tmp_path / "run", train_settings(**tiny), log=lambda *a: None)
     assert [h["timesteps"] for h in final["history"]] == [20_480] and final["interval_steps"] == 0
     assert final["resumes"][0]["timesteps"] == state["timesteps"]

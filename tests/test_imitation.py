@@ -104,7 +104,7 @@ def test_cloning_during_ppo_pulls_the_policy_mean_to_the_expert():
 
 def test_cloning_during_ppo_refuses_mismatched_demonstrations_and_bad_settings(tmp_path):
     from agents.imitation import BCRegulariser
-    from agents.train import TrainSettings
+    from agents.settings import train_settings
 
     model = PPO("MlpPolicy", PolampVecEnv(BatchedParkingEnv(2, {})), n_steps=8, batch_size=16, device="cpu")
     with pytest.raises(ValueError, match="observations must be"):
@@ -112,15 +112,15 @@ def test_cloning_during_ppo_refuses_mismatched_demonstrations_and_bad_settings(t
     with pytest.raises(ValueError, match="steps and batch size"):
         BCRegulariser(np.zeros((10, 49)), np.zeros((10, 2)), steps=0)
     with pytest.raises(ValueError, match="needs both bc_demos"):
-        TrainSettings(bc_steps=4).check()
+        train_settings(bc_steps=4).check()
     with pytest.raises(ValueError, match="needs both bc_demos"):
-        TrainSettings(bc_demos=str(tmp_path / "demos.npz")).check()
+        train_settings(bc_demos=str(tmp_path / "demos.npz")).check()
     with pytest.raises(ValueError, match="no such file"):
-        TrainSettings(bc_demos=str(tmp_path / "demos.npz"), bc_steps=4).check()
+        train_settings(bc_demos=str(tmp_path / "demos.npz"), bc_steps=4).check()
     np.savez(tmp_path / "demos.npz", obs=np.zeros((3, 49)), actions=np.zeros((3, 2)))
-    TrainSettings(bc_demos=str(tmp_path / "demos.npz"), bc_steps=4).check()
+    train_settings(bc_demos=str(tmp_path / "demos.npz"), bc_steps=4).check()
     with pytest.raises(ValueError, match="DDPG has no such option"):
-        TrainSettings(algo="ddpg", bc_demos=str(tmp_path / "demos.npz"), bc_steps=4).check()
+        train_settings(algo="ddpg", bc_demos=str(tmp_path / "demos.npz"), bc_steps=4).check()
 
 
 def test_the_expert_drives_the_training_envs_car_reverse_gear_included():
@@ -146,7 +146,7 @@ def test_imitation_from_two_stages_drives_each_in_its_own_env(tmp_path, monkeypa
     without reverse gear) are refused."""
     import polamp.imitate as imitate_module
     from agents.policy import load_policy, trained_env_config
-    from agents.train import Stage
+    from agents.stages import Stage
     from planners.expert import Demos
     from polamp.imitate import ImitationSettings, imitate
     from scenarios.lots import stall_lot

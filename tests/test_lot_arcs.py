@@ -50,7 +50,7 @@ def test_an_arc_is_free_only_if_the_car_clears_every_box_along_it():
 
 def test_the_lot_arcs_stage_asks_what_polamp_astar_asks_in_a_lot():
     from agents.policy import REVERSE
-    from agents.train import ARC_DURATION, ARC_SPEED, ARC_STEERING, LOT_ENV, lot_arc_scenes, stage
+    from agents.stages import ARC_DURATION, ARC_SPEED, ARC_STEERING, LOT_ENV, lot_arc_scenes, stage
     from planners.astar import AStarSettings, POLAMPAStar
     from planners.problem import Problem
     from polamp_env.batched import BatchedParkingEnv
@@ -91,7 +91,7 @@ def test_the_lot_arcs_stage_asks_what_polamp_astar_asks_in_a_lot():
 
 
 def test_the_lot_stops_stage_drives_the_arcs_from_rest_to_rest_out_of_and_into_the_poses():
-    from agents.train import ARC_DURATION, ARC_SPEED, ARC_STEERING, STOP_SPEED, lot_arc_scenes, stage
+    from agents.stages import ARC_DURATION, ARC_SPEED, ARC_STEERING, STOP_SPEED, lot_arc_scenes, stage
     from scenarios.kinematics import VehicleLimits
 
     plain = lot_arc_scenes("lots-val", 2, 2029)[0]

@@ -85,9 +85,10 @@ def test_a_killed_ray_sweep_resumes_with_every_query_once(cluster, tmp_path):
 def test_multi_seed_training_gives_one_resumable_folder_per_seed(cluster, tmp_path):
     """Two seeds as Ray tasks, then the same call with a larger budget on the local backend: each
     seed's folder continues from where it stopped."""
-    from agents.train import TrainSettings, train_seeds
+    from agents.settings import train_settings
+    from polamp.seeds import train_seeds
 
-    settings = TrainSettings(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512,
+    settings = train_settings(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512,
                              stages=("empty",), n_empty_tasks=200)
     first = train_seeds(tmp_path / "x", [0, 1], settings, backend="ray", log=lambda *a: None)
     assert sorted(p.name for p in (tmp_path / "x").iterdir()) == ["seed-0", "seed-1"]
@@ -95,7 +96,7 @@ def test_multi_seed_training_gives_one_resumable_folder_per_seed(cluster, tmp_pa
         saved = json.loads((tmp_path / "x" / f"seed-{seed}" / "state.json").read_text())
         assert saved["settings"]["seed"] == seed and saved["timesteps"] == state["timesteps"] == 512
         assert (tmp_path / "x" / f"seed-{seed}" / "latest.zip").is_file()
-    more = TrainSettings(**{**vars(settings), "stage_budget": 1024})
+    more = train_settings(**{**vars(settings), "stage_budget": 1024})
     again = train_seeds(tmp_path / "x", [0, 1], more, backend="local", log=lambda *a: None)
     for seed, state in again.items():
         assert state["timesteps"] == 1024 and state["history"][0] == first[seed]["history"][0]

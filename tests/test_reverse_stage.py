@@ -10,7 +10,9 @@ import pytest
 from stable_baselines3 import PPO
 
 from agents.policy import trained_env_config
-from agents.train import TrainSettings, policy_env, stage, train
+from agents.settings import train_settings
+from agents.stages import policy_env, stage
+from agents.train import train
 
 
 def bearings_and_distances(scene):
@@ -47,14 +49,14 @@ def test_the_near_stage_comes_first_with_nearer_goals():
 
 def test_a_run_of_forward_and_reverse_stages_is_refused():
     with pytest.raises(ValueError, match="train different cars"):
-        policy_env(["empty", "reverse-near"], TrainSettings())
+        policy_env(["empty", "reverse-near"], train_settings())
     # the same car throughout: the static stage with reverse joins the reverse stages
-    assert policy_env(["reverse-near", "reverse", "static"], TrainSettings(extra={"reverse": True})) == \
+    assert policy_env(["reverse-near", "reverse", "static"], train_settings(extra={"reverse": True})) == \
         {"reverse": True}
 
 
 def test_a_reverse_run_records_reverse_in_its_checkpoint(tmp_path):
-    settings = TrainSettings(stages=("reverse-near",), n_envs=8, batch_size=64, eval_every=512, stage_budget=512,
+    settings = train_settings(stages=("reverse-near",), n_envs=8, batch_size=64, eval_every=512, stage_budget=512,
                              n_empty_tasks=200, max_steps=20)
     state = train(tmp_path, settings, log=lambda *_: None)
     entry = state["history"][-1]
@@ -65,7 +67,7 @@ def test_a_reverse_run_records_reverse_in_its_checkpoint(tmp_path):
 
 
 def test_the_lots_stage_parks_with_reverse_in_small_lots_of_every_task_kind():
-    from agents.train import LOT_ENV, lot_scenes
+    from agents.stages import LOT_ENV, lot_scenes
     from polamp_env.batched import BatchedParkingEnv
     from scenarios.lots import KINDS
 
@@ -87,7 +89,7 @@ def test_the_lots_stage_parks_with_reverse_in_small_lots_of_every_task_kind():
 
 
 def test_the_corridor_stage_puts_half_its_goals_behind_in_corridors_too_narrow_to_turn_in():
-    from agents.train import CORRIDOR_WIDTH
+    from agents.stages import CORRIDOR_WIDTH
     from polamp_env import config as env_config
     from scenarios.io import task_problems
 

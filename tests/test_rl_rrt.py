@@ -1,5 +1,5 @@
-"""The RL-RRT baseline: DDPG training on the PPO curriculum (resumable, an old PPO run still
-resumes as PPO), DDPG checkpoints loaded full and weights only, RL-Steer running a DDPG actor
+"""The RL-RRT baseline: DDPG training on the PPO curriculum (resumable, a run keeps its
+algorithm), DDPG checkpoints loaded full and weights only, RL-Steer running a DDPG actor
 exactly as SB3 predicts it, and the "rl-rrt" planner: it plans with a DDPG policy and refuses a
 PPO one (and POLAMP's planners a DDPG one)."""
 
@@ -15,7 +15,8 @@ from stable_baselines3 import DDPG, PPO
 
 import polamp_env.config as env_config
 from agents.policy import STATIC, load_policy, write_weights_only
-from agents.train import TrainSettings, train
+from agents.settings import train_settings
+from agents.train import train
 from planners import PlanningError, Problem, plan
 from planners.search import verify_trajectory
 from planners.steer import PolicyNet
@@ -104,7 +105,7 @@ TINY = dict(n_envs=8, batch_size=64, eval_every=512, stage_budget=512, stages=("
 
 
 def test_a_tiny_ddpg_run_resumes_with_its_replay_buffer(tmp_path):
-    settings = TrainSettings(algo="ddpg", orientation=False, **TINY)
+    settings = train_settings(algo="ddpg", orientation=False, **TINY)
     state = train(tmp_path / "run", settings, **QUIET)
     assert state["timesteps"] >= 512 and state["settings"]["algo"] == "ddpg"
     assert all(t[1] == math.pi for t in state["tolerances"])  # no heading in any tolerance step
@@ -113,7 +114,7 @@ def test_a_tiny_ddpg_run_resumes_with_its_replay_buffer(tmp_path):
     model = load_policy(tmp_path / "run" / "latest.zip")
     assert type(model) is DDPG and model.polamp_env_config == {}
     # resumed with the default algo and orientation: the run's own (ddpg, no heading) win
-    more = TrainSettings(**{**TINY, "stage_budget": 1024})
+    more = train_settings(**{**TINY, "stage_budget": 1024})
     state2 = train(tmp_path / "run", more, **QUIET)
     assert state2["timesteps"] >= 1024 and len(state2["history"]) == 2 and state2["resumes"]
     assert type(load_policy(tmp_path / "run" / "latest.zip")) is DDPG
@@ -122,38 +123,33 @@ def test_a_tiny_ddpg_run_resumes_with_its_replay_buffer(tmp_path):
 def test_a_ddpg_run_ships_as_weights_only_and_validates_as_it_trained(tmp_path):
     from agents.ship import ship
 
-    train(tmp_path / "run", TrainSettings(algo="ddpg", orientation=False, **TINY), **QUIET)
+    train(tmp_path / "run", train_settings(algo="ddpg", orientation=False, **TINY), **QUIET)
     record = ship(tmp_path / "run", "empty", command="test", out=tmp_path / "ddpg.zip")
     assert record["validation_config"]["goal_tolerance"] == {"distance": 0.3, "heading": math.pi}
     shipped = load_policy(tmp_path / "ddpg.zip")
     assert type(shipped) is DDPG and PolicyNet(shipped).algo == "ddpg"
 
 
-def test_an_old_state_without_the_algo_resumes_as_ppo(tmp_path):
-    """A run begun before ``algo`` existed: its state.json lacks it, and it must go on as PPO."""
+def test_a_ppo_run_resumes_as_ppo(tmp_path):
+    """A resume asking for another algorithm or orientation is refused; leaving them out, it goes on as PPO."""
     ppo = dict(n_envs=8, n_steps=64, batch_size=512, eval_every=512, stage_budget=512, stages=("empty",),
                n_empty_tasks=200)
-    train(tmp_path / "run", TrainSettings(**ppo), **QUIET)
-    path = tmp_path / "run" / "state.json"
-    state = json.loads(path.read_text())
-    for key in ("algo", "orientation", "buffer_size", "learning_starts", "tau", "action_noise", "gradient_steps"):
-        del state["settings"][key]
-    path.write_text(json.dumps(state))
+    train(tmp_path / "run", train_settings(**ppo), **QUIET)
     with pytest.raises(ValueError, match="was started with algo = 'ppo'; this call asks for 'ddpg'"):
-        train(tmp_path / "run", TrainSettings(**{**ppo, "algo": "ddpg", "stage_budget": 1024}), **QUIET)
+        train(tmp_path / "run", train_settings(**{**ppo, "algo": "ddpg", "stage_budget": 1024}), **QUIET)
     with pytest.raises(ValueError, match="was started with orientation = True; this call asks for False"):
-        train(tmp_path / "run", TrainSettings(**{**ppo, "orientation": False, "stage_budget": 1024}), **QUIET)
-    state = train(tmp_path / "run", TrainSettings(**{**ppo, "stage_budget": 1024}), **QUIET)
+        train(tmp_path / "run", train_settings(**{**ppo, "orientation": False, "stage_budget": 1024}), **QUIET)
+    state = train(tmp_path / "run", train_settings(**{**ppo, "stage_budget": 1024}), **QUIET)
     assert state["timesteps"] >= 1024 and type(load_policy(tmp_path / "run" / "latest.zip")) is PPO
 
 
 def test_bad_training_settings_are_refused(tmp_path):
     with pytest.raises(ValueError, match="unknown algo 'sac'"):
-        train(tmp_path / "a", TrainSettings(algo="sac"), **QUIET)
+        train(tmp_path / "a", train_settings(algo="sac"), **QUIET)
     with pytest.raises(ValueError, match="critic_warmup freezes PPO's actor"):
-        train(tmp_path / "b", TrainSettings(algo="ddpg", critic_warmup=100), **QUIET)
+        train(tmp_path / "b", train_settings(algo="ddpg", critic_warmup=100), **QUIET)
     with pytest.raises(ValueError, match="DDPG needs buffer_size > 0"):
-        train(tmp_path / "c", TrainSettings(algo="ddpg", gradient_steps=0), **QUIET)
+        train(tmp_path / "c", train_settings(algo="ddpg", gradient_steps=0), **QUIET)
     assert not (tmp_path / "a" / "state.json").exists()
 
 
