@@ -178,7 +178,7 @@ def _with_default(init, **defaults):
 def test_a_setting_goes_to_the_planners_that_have_it(tmp_path, monkeypatch):
     """n_neighbors is RRT's: the A* queries of the same sweep plan without it."""
     calls = []
-    monkeypatch.setattr(sweeps, "plan", lambda problem, planner, policy, **settings:
+    monkeypatch.setattr(sweeps, "plan", lambda problem, planner, policy, stop_policy=None, **settings:
                         calls.append((planner, settings)) or fake_result())
     monkeypatch.setattr(sweeps, "_WARM", set())
     queries = [QUERY, {**QUERY, "planner": "astar"}, {**QUERY, "seed": 1}]
