@@ -2,9 +2,9 @@
 multi-seed training run as Ray tasks, on a local Ray instance or a cluster.
 
 Only *where* a piece of work runs lives here. What it does is the same function the local
-backend calls (``polamp.sweeps.plan_query``, ``agents.train.train``), and what
-is done with its result (rows appended to the results file, run folders resumed) stays with
-the caller, so that both backends write and resume alike.
+backend calls (``polamp.sweeps.plan_query``, ``agents.train.train``), and what is done with its
+result (rows appended to the results file, run folders resumed) stays with the caller, so that
+both backends write and resume alike.
 
 Ray is optional (``pip install "polamp[ray]"``); nothing here imports it before it is asked for.
 """
