@@ -48,7 +48,7 @@ setup(
     extras_require={
         # ruff: `ruff check .` runs before the tests (README, .ci/run); one minor series, so that a new
         # release's rules do not change the findings under CI
-        "test": ["pytest>=7", "nbclient>=0.9", "nbformat>=5.9", "ipykernel>=6.20", "ruff>=0.17,<0.18"],
+        "test": ["pytest>=7", "hypothesis>=6", "nbclient>=0.9", "nbformat>=5.9", "ipykernel>=6.20", "ruff>=0.17,<0.18"],
         "notebooks": ["jupyter>=1.0", "ipykernel>=6.20"],
         # --backend ray of the sweeps and of polamp train --seeds: Ray core is all they use (tasks, ray.wait);
         # ray[tune] would add pyarrow and tensorboardX for nothing. Below 3: a major release may change that API

@@ -19,14 +19,17 @@ from __future__ import annotations
 import gzip
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import shapely
 
-from scenarios.geometry import convex_overlap, inside_map, rects_overlap
-from scenarios.kinematics import CarShape, box_corners, footprint, rear_axle_pose
-from scenarios.scene import Box, NPCScript, Polygon, Scene, Task
+from scenarios.geometry import convex_overlap, corners_of, inside_map, rects_overlap
+from scenarios.kinematics import CarShape, VehicleLimits, box_corners, footprint, rear_axle_pose
+from scenarios.polygons import AREA_TOL
+from scenarios.scene import MAX_CONTROL_PERIOD, MAX_MAP_SIDE, Box, NPCScript, Polygon, Scene, Task
 
 FORMAT = "polamp-scene"
 VERSION = 1
@@ -35,6 +38,17 @@ SCENE_KEYS = ("format", "version", "name", "size", "control_period", "boxes", "p
 TASK_KEYS = ("start", "goal", "npcs")
 NPC_KEYS = ("state", "controls")
 
+# What a file may hold, checked before anything is built from it (docs/scene-format.md, "Limits");
+# MAX_MAP_SIDE and MAX_CONTROL_PERIOD are the Scene's own (scenarios.scene).
+MAX_FILE_BYTES = 32 * 2**20  # the JSON text, after gunzip (the largest shipped scene holds 1.6 MB)
+MAX_NUMBER = 1e6             # the magnitude of any number in the scene's fields (m, rad, m/s, ...)
+MAX_INT_DIGITS = 100         # digits of an integer anywhere in the file, meta included
+MAX_BOXES = 100_000
+MAX_POLYGONS = 10_000
+MAX_POLYGON_POINTS = 100_000  # all polygons' points together
+MAX_TASKS = 100_000
+MAX_NPCS = 1_000             # moving cars of one task
+MAX_CONTROL_ROWS = 100_000   # rows of one NPC's script
 
 class SceneError(ValueError):
     """A scene file (or scene) is malformed or describes an impossible scene."""
@@ -50,38 +64,162 @@ class SceneError(ValueError):
 # ---------------------------------------------------------------- our JSON format
 
 def write(scene: Scene, path: str | Path) -> None:
-    """Write ``scene`` as JSON (gzip-compressed if ``path`` ends in ``.gz``)."""
+    """Write ``scene`` as JSON (gzip-compressed if ``path`` ends in ``.gz``); a value JSON cannot
+    hold (NaN, infinity, an object of another type, in ``meta`` say) is a :class:`SceneError`
+    naming its key, and nothing is written."""
     path = Path(path)
-    text = json.dumps(scene_to_dict(scene), separators=(",", ":"))
-    if path.suffix == ".gz":
-        with gzip.open(path, "wt", encoding="utf-8", compresslevel=9) as f:
-            f.write(text)
-    else:
-        path.write_text(text, encoding="utf-8")
-
-
-def read(path: str | Path, validate: bool = True, shape: CarShape = CarShape()) -> Scene:
-    """Read a scene file; with ``validate`` also check its geometry (see :func:`validate`)."""
-    path = Path(path)
+    data = scene_to_dict(scene)
+    bad = _unwritable(data["meta"], "meta")  # the rest is numbers the Scene checked
+    if bad:
+        raise SceneError(path, *bad)
+    try:
+        text = json.dumps(data, separators=(",", ":"), allow_nan=False)
+    except (ValueError, TypeError, RecursionError) as exc:
+        where, problem = _unwritable(data) or ("file", f"cannot be written as JSON: {exc}")
+        raise SceneError(path, where, problem) from exc
     try:
         if path.suffix == ".gz":
-            with gzip.open(path, "rt", encoding="utf-8") as f:
-                text = f.read()
+            with gzip.open(path, "wt", encoding="utf-8", compresslevel=9) as f:
+                f.write(text)
         else:
-            text = path.read_text(encoding="utf-8")
-    except (OSError, EOFError, UnicodeDecodeError) as exc:  # gzip errors are OSError / EOFError
-        raise SceneError(path, "file", f"cannot read: {exc}") from exc
+            path.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise SceneError(path, "file", f"cannot write: {exc}") from exc
+
+
+def read(path: str | Path, validate: bool = True, shape: CarShape = CarShape(),
+         limits: VehicleLimits = VehicleLimits()) -> Scene:
+    """Read a scene file; with ``validate`` also check its tasks against the car (its ``shape``
+    and ``limits``: pass ``VehicleLimits(v_min=...)`` for a scene whose cars back up), see
+    :func:`task_problems`."""
+    path = Path(path)
+    text = _read_text(path)
+    hooks = _Hooks()
     try:
-        data = json.loads(text)
+        data = json.loads(text, object_pairs_hook=hooks.object, parse_int=hooks.integer,
+                          parse_constant=hooks.constant)
     except json.JSONDecodeError as exc:
         raise SceneError(path, f"line {exc.lineno} column {exc.colno}", f"not valid JSON ({exc.msg})") from exc
     except RecursionError as exc:  # the parser recurses once per nesting level; no scene nests deeply
         raise SceneError(path, "file",
                          "nested too deeply to be a scene (arrays or objects inside one another)") from exc
+    if hooks.suspect or _LARGE.search(text):  # only then is every value looked at
+        _check_values(data, path)
     scene = scene_from_dict(data, path)
     if validate:
-        check_scene(scene, path, shape)
+        check_scene(scene, path, shape, limits)
     return scene
+
+
+def _read_text(path: Path) -> str:
+    """The file's text, refused beyond MAX_FILE_BYTES before more is read (a gzip bomb too)."""
+    try:
+        if path.suffix == ".gz":
+            with gzip.open(path, "rb") as f:
+                raw = f.read(MAX_FILE_BYTES + 1)
+        else:
+            with open(path, "rb") as f:
+                raw = f.read(MAX_FILE_BYTES + 1)
+        if len(raw) > MAX_FILE_BYTES:
+            raise SceneError(path, "file", f"holds more than {MAX_FILE_BYTES} bytes of JSON (io.MAX_FILE_BYTES): "
+                                           "too large to be a scene")
+        return raw.decode("utf-8")
+    except (OSError, EOFError, UnicodeDecodeError) as exc:  # gzip errors are OSError / EOFError
+        raise SceneError(path, "file", f"cannot read: {exc}") from exc
+
+
+_LARGE = re.compile(r"[eE]\+?\d{3}|\d{300}")  # a float literal that may overflow to infinity
+
+
+class _Repeated(dict):
+    """A parsed JSON object that repeated a key (``json`` keeps only its last value)."""
+
+    def __init__(self, pairs: list, key: str):
+        super().__init__(pairs)
+        self.repeated = key
+
+
+class _TooLong:
+    """An integer literal of more than MAX_INT_DIGITS digits, not converted."""
+
+    def __init__(self, digits: int):
+        self.digits = digits
+
+
+class _Hooks:
+    """The parser's hooks: they mark what cannot be a scene's value, for :func:`_check_values`
+    to name with its key; ``suspect`` says one was met."""
+
+    def __init__(self) -> None:
+        self.suspect = False
+
+    def object(self, pairs: list) -> dict:
+        obj = dict(pairs)
+        if len(obj) == len(pairs):
+            return obj
+        self.suspect = True
+        seen: set = set()
+        return _Repeated(pairs, next(k for k, _ in pairs if k in seen or seen.add(k)))
+
+    def integer(self, text: str) -> int | _TooLong:
+        if len(text.lstrip("-")) > MAX_INT_DIGITS:
+            self.suspect = True
+            return _TooLong(len(text.lstrip("-")))
+        return int(text)
+
+    def constant(self, text: str) -> float:
+        self.suspect = True
+        return float(text)
+
+
+def _check_values(data: Any, source: Any, where: str = "") -> None:
+    """Raise SceneError for the first repeated key, overlong integer or non-finite number of the
+    parsed ``data`` (at key ``where``), in the order of the file, naming its key (iterative: no
+    recursion limit)."""
+    stack = [(where, data)]
+    while stack:
+        where, value = stack.pop()
+        if isinstance(value, _Repeated):
+            raise SceneError(source, _join(where, value.repeated),
+                             "the key appears twice in one object (JSON would keep only the last value)")
+        if isinstance(value, _TooLong) or (isinstance(value, int) and abs(value) >= 10**MAX_INT_DIGITS):
+            digits = value.digits if isinstance(value, _TooLong) else _digits(value)
+            raise SceneError(source, where or "top level",
+                             f"an integer of {digits} digits (at most {MAX_INT_DIGITS}, io.MAX_INT_DIGITS)")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise SceneError(source, where or "top level", f"expected a finite number, got {value!r}")
+        if isinstance(value, dict):
+            stack.extend((_join(where, k), v) for k, v in reversed(value.items()))
+        elif isinstance(value, list):
+            stack.extend((_join(where, i), v) for i, v in reversed(list(enumerate(value))))
+
+
+def _unwritable(data: Any, where: str = "") -> tuple[str, str] | None:
+    """``(key, problem)`` for the first value of ``data`` (at key ``where``) that JSON cannot
+    hold, or that :func:`read` would refuse, or None."""
+    stack, open_ = [(where, data, False)], set()
+    while stack:
+        where, value, leaving = stack.pop()
+        if leaving:
+            open_.discard(id(value))
+            continue
+        if isinstance(value, float) and not math.isfinite(value):
+            return where, f"{value!r} is not a finite number (JSON has no NaN or infinity)"
+        if isinstance(value, int) and abs(value) >= 10 ** MAX_INT_DIGITS:
+            return where, f"an integer of more than {MAX_INT_DIGITS} digits (io.MAX_INT_DIGITS)"
+        if isinstance(value, (dict, list, tuple)):
+            if id(value) in open_:
+                return where, "holds itself (a circular reference)"
+            open_.add(id(value))
+            stack.append((where, value, True))
+            items = value.items() if isinstance(value, dict) else enumerate(value)
+            for key, item in reversed(list(items)):
+                if isinstance(value, dict) and not isinstance(key, str):
+                    return where, f"a key that is not a string: {key!r}"
+                stack.append((_join(where, key), item, False))
+        elif not (value is None or isinstance(value, (str, int, float))):
+            return where, f"a {type(value).__name__} cannot be written as JSON ({value!r:.60})"
+    return None
 
 
 def scene_to_dict(scene: Scene) -> dict:
@@ -129,76 +267,143 @@ def _numbers(value: Any, length: int | None, where: str, source: Any) -> list[fl
         got = f"{len(value)} items" if isinstance(value, list) else type(value).__name__
         raise SceneError(source, where, f"expected {want}, got {got}")
     for i, v in enumerate(value):
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
-            raise SceneError(source, _join(where, i), f"expected a finite number, got {v!r}")
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or (isinstance(v, float) and not math.isfinite(v)):
+            raise SceneError(source, _join(where, i), f"expected a finite number, got {_short(v)}")
+        if not -MAX_NUMBER <= v <= MAX_NUMBER:  # ints compared exactly: 10**400 is no float
+            raise SceneError(source, _join(where, i),
+                             f"{_short(v)} is beyond {MAX_NUMBER:g} in magnitude (io.MAX_NUMBER)")
     return [float(v) for v in value]
 
 
+def _short(value: Any) -> str:
+    """``value`` for a message: long integers by their digits, anything else cut at 60 characters."""
+    if isinstance(value, int) and abs(value) >= 10**30:
+        return f"an integer of {_digits(value)} digits"
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _digits(value: int) -> int:
+    """How many decimal digits ``value`` has (str() refuses more than 4,300 of them)."""
+    bits = abs(value).bit_length()
+    return len(str(abs(value))) if bits < 14_000 else int(bits * math.log10(2)) + 1
+
+
+def _count(items: list, most: int, where: str, source: Any, what: str, name: str) -> list:
+    if len(items) > most:
+        raise SceneError(source, where, f"{len(items)} {what}: at most {most} (io.{name})")
+    return items
+
+
 def scene_from_dict(data: Any, source: Any = "<scene>") -> Scene:
-    """Build a Scene from parsed JSON, checking every field's presence, type and length."""
+    """Build a Scene from parsed JSON, checking every field's presence, type, length and range
+    (see the module's limits) before building anything from it; boxes and polygons must reach
+    into the map."""
     if not isinstance(data, dict):
         raise SceneError(source, "top level", f"expected an object, got {type(data).__name__}")
     if data.get("format") != FORMAT:
-        raise SceneError(source, "format", f"expected {FORMAT!r}, got {data.get('format')!r}")
-    if data.get("version") != VERSION:
-        raise SceneError(source, "version",
-                         f"unsupported version {data.get('version')!r} (this reader knows {VERSION})")
+        raise SceneError(source, "format", f"expected {FORMAT!r}, got {_short(data.get('format'))}")
+    version = data.get("version")
+    if not (isinstance(version, int) and not isinstance(version, bool) and version == VERSION):
+        raise SceneError(source, "version", f"unsupported version {_short(version)} (this reader knows {VERSION})")
     _known_keys(data, SCENE_KEYS, "", source)
     name = _get(data, "name", "", source, str)
     size = _numbers(_get(data, "size", "", source, list), 2, "size", source)
     if min(size) <= 0:
         raise SceneError(source, "size", f"width and height must be positive, got {size}")
+    if max(size) > MAX_MAP_SIDE:
+        raise SceneError(source, "size", f"a map side is at most {MAX_MAP_SIDE:g} m (scenarios.scene.MAX_MAP_SIDE), "
+                                         f"got {size}")
     period = _get(data, "control_period", "", source, int)
-    if period < 1:
-        raise SceneError(source, "control_period", f"must be >= 1, got {period}")
+    if not 1 <= period <= MAX_CONTROL_PERIOD:
+        raise SceneError(source, "control_period", f"must lie in [1, {MAX_CONTROL_PERIOD}] "
+                                                   f"(scenarios.scene.MAX_CONTROL_PERIOD), got {_short(period)}")
     boxes = []
-    for i, raw in enumerate(_get(data, "boxes", "", source, list)):
+    for i, raw in enumerate(_count(_get(data, "boxes", "", source, list), MAX_BOXES, "boxes", source, "boxes",
+                                   "MAX_BOXES")):
         x, y, theta, length, width = _numbers(raw, 5, f"boxes[{i}]", source)
         if length <= 0 or width <= 0:
             raise SceneError(source, f"boxes[{i}]", f"length and width must be positive, got {length}, {width}")
         boxes.append(Box(x, y, theta, length, width))
-    polygons = []
-    for i, raw in enumerate(_get(data, "polygons", "", source, list) if "polygons" in data else []):
-        where = f"polygons[{i}]"
-        if not isinstance(raw, list):
-            raise SceneError(source, where, f"expected a list of [x, y] points, got {type(raw).__name__}")
-        points = [_numbers(pt, 2, f"{where}[{k}]", source) for k, pt in enumerate(raw)]
-        try:
-            polygons.append(Polygon(np.array(points, dtype=np.float64).reshape(-1, 2)))
-        except ValueError as exc:
-            raise SceneError(source, where, str(exc)) from exc
+    _boxes_reach_the_map(boxes, size, source)
+    polygons = _polygons(data, size, source) if "polygons" in data else []
     tasks = []
-    for i, raw in enumerate(_get(data, "tasks", "", source, list)):
+    for i, raw in enumerate(_count(_get(data, "tasks", "", source, list), MAX_TASKS, "tasks", source, "tasks",
+                                   "MAX_TASKS")):
         where = f"tasks[{i}]"
         if isinstance(raw, dict):
             _known_keys(raw, TASK_KEYS, where, source)
         start = _numbers(_get(raw, "start", where, source, list), 5, f"{where}.start", source)
         goal = _numbers(_get(raw, "goal", where, source, list), 5, f"{where}.goal", source)
         npcs = []
-        for j, npc in enumerate(raw.get("npcs", [])) if isinstance(raw.get("npcs", []), list) else ():
+        for j, npc in enumerate(_count(_get(raw, "npcs", where, source, list), MAX_NPCS, f"{where}.npcs", source,
+                                       "NPCs", "MAX_NPCS") if "npcs" in raw else []):
             w = f"{where}.npcs[{j}]"
             if isinstance(npc, dict):
                 _known_keys(npc, NPC_KEYS, w, source)
             state = _numbers(_get(npc, "state", w, source, list), 5, f"{w}.state", source)
-            rows = _get(npc, "controls", w, source, list)
+            rows = _count(_get(npc, "controls", w, source, list), MAX_CONTROL_ROWS, f"{w}.controls", source,
+                          "control rows", "MAX_CONTROL_ROWS")
             controls = [_numbers(row, 2, f"{w}.controls[{k}]", source) for k, row in enumerate(rows)]
             npcs.append(NPCScript(state, np.array(controls, dtype=np.float64).reshape(-1, 2)))
-        if not isinstance(raw.get("npcs", []), list):
-            raise SceneError(source, f"{where}.npcs", f"expected list, got {type(raw['npcs']).__name__}")
         tasks.append(Task(start, goal, tuple(npcs)))
     meta = data.get("meta", {})
     if not isinstance(meta, dict):
         raise SceneError(source, "meta", f"expected an object, got {type(meta).__name__}")
+    _check_values(meta, source, "meta")
     return Scene(name, (size[0], size[1]), tuple(boxes), tuple(tasks), period, meta, tuple(polygons))
+
+
+def _boxes_reach_the_map(boxes: list[Box], size: list[float], source: Any) -> None:
+    """A box wholly outside the map (touching its edge at most) is a mistake, never an obstacle."""
+    if not boxes:
+        return
+    w, h = size
+    inside = rects_overlap(corners_of(boxes), np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]]))
+    for i in np.flatnonzero(~inside)[:1]:
+        b = boxes[i]
+        raise SceneError(source, f"boxes[{i}]", f"the box at ({b.x:g}, {b.y:g}) of {b.length:g} x {b.width:g} m lies "
+                                                f"wholly outside the map [0, {w:g}] x [0, {h:g}]")
+
+
+def _polygons(data: dict, size: list[float], source: Any) -> list[Polygon]:
+    """The file's polygons, each checked and split (``scenarios.polygons``), and each reaching
+    into the map."""
+    raws = _count(_get(data, "polygons", "", source, list), MAX_POLYGONS, "polygons", source, "polygons",
+                  "MAX_POLYGONS")
+    total = sum(len(raw) for raw in raws if isinstance(raw, list))
+    if total > MAX_POLYGON_POINTS:
+        raise SceneError(source, "polygons", f"{total} points in all: at most {MAX_POLYGON_POINTS} "
+                                             "(io.MAX_POLYGON_POINTS)")
+    area = shapely.box(0.0, 0.0, *size)
+    polygons = []
+    for i, raw in enumerate(raws):
+        where = f"polygons[{i}]"
+        if not isinstance(raw, list):
+            raise SceneError(source, where, f"expected a list of [x, y] points, got {type(raw).__name__}")
+        points = [_numbers(pt, 2, f"{where}[{k}]", source) for k, pt in enumerate(raw)]
+        try:
+            polygon = Polygon(np.array(points, dtype=np.float64).reshape(-1, 2))
+        except ValueError as exc:
+            raise SceneError(source, where, str(exc)) from exc
+        if shapely.Polygon(polygon.points).intersection(area).area <= AREA_TOL:
+            lo, hi = polygon.points.min(0), polygon.points.max(0)
+            raise SceneError(source, where, f"the polygon within [{lo[0]:g}, {hi[0]:g}] x [{lo[1]:g}, {hi[1]:g}] lies "
+                                            f"wholly outside the map [0, {size[0]:g}] x [0, {size[1]:g}]")
+        polygons.append(polygon)
+    return polygons
 
 
 # ---------------------------------------------------------------- geometric checks
 
-def task_problems(scene: Scene, index: int, shape: CarShape = CarShape()) -> list[tuple[str, str]]:
+def task_problems(scene: Scene, index: int, shape: CarShape = CarShape(),
+                  limits: VehicleLimits = VehicleLimits()) -> list[tuple[str, str]]:
     """``(key, problem)`` pairs for what is wrong with task ``index`` of ``scene``; empty if valid.
 
     Start and goal must lie inside the map and off every box and polygon; each NPC must start
     inside the map, off every box and polygon, off the robot's start and goal and off every other NPC.
+    Every state's speed must lie in [v_min, v_max] of ``limits`` and its steering angle within
+    gamma_max (as the env config refuses them).
     """
     task = scene.tasks[index]
     boxes = scene.box_array()
@@ -207,6 +412,7 @@ def task_problems(scene: Scene, index: int, shape: CarShape = CarShape()) -> lis
     problems = []
     robot = {"start": footprint(task.start, shape), "goal": footprint(task.goal, shape)}
     for key, car in robot.items():
+        problems += _motion_problems(f"{where}.{key}", getattr(task, key), limits)
         if not inside_map(car, scene.size):
             problems.append((f"{where}.{key}", f"car at {_pose(getattr(task, key))} leaves the map {scene.size}"))
         hit = np.flatnonzero(rects_overlap(car[None], box_c)) if len(box_c) else []
@@ -219,6 +425,7 @@ def task_problems(scene: Scene, index: int, shape: CarShape = CarShape()) -> lis
         npcs = footprint(np.array([n.state for n in task.npcs]), shape)
         for j, car in enumerate(npcs):
             w = f"{where}.npcs[{j}].state"
+            problems += _motion_problems(w, task.npcs[j].state, limits)
             if not inside_map(car, scene.size):
                 problems.append((w, f"NPC at {_pose(task.npcs[j].state)} leaves the map {scene.size}"))
             hit = np.flatnonzero(rects_overlap(car[None], box_c)) if len(box_c) else []
@@ -236,18 +443,35 @@ def task_problems(scene: Scene, index: int, shape: CarShape = CarShape()) -> lis
     return problems
 
 
+def _motion_problems(key: str, state: np.ndarray, limits: VehicleLimits) -> list[tuple[str, str]]:
+    """A state's speed and steering angle against the car's limits, worded as the env config's."""
+    v, gamma = float(state[3]), float(state[4])
+    out = []
+    if not limits.v_min <= v <= limits.v_max:
+        hint = " (for a scene whose cars back up, pass limits=VehicleLimits(v_min=...))" if v < 0 else ""
+        out.append((key, f"v {v:g} is outside [v_min, v_max] = [{limits.v_min:g}, {limits.v_max:g}]{hint}"))
+    if not abs(gamma) <= limits.gamma_max:
+        out.append((key, f"gamma {gamma:g} is beyond gamma_max = {limits.gamma_max:.4g} (limits.gamma_max)"))
+    return out
+
+
 def _polygon_hit(scene: Scene, corners: np.ndarray) -> int | None:
-    """The index of the first of ``scene``'s polygons the rectangle ``corners`` (4, 2) overlaps."""
+    """The index of the first of ``scene``'s polygons the rectangle ``corners`` (4, 2) overlaps;
+    only parts whose boxes overlap the rectangle's are tested (the others are apart)."""
+    lo, hi = corners.min(0), corners.max(0)
     for i, polygon in enumerate(scene.polygons):
-        if any(convex_overlap(corners, part) for part in polygon.parts):
+        b = polygon.bounds
+        near = np.flatnonzero((b[:, 0] < hi[0]) & (b[:, 2] > lo[0]) & (b[:, 1] < hi[1]) & (b[:, 3] > lo[1]))
+        if any(convex_overlap(corners, polygon.parts[k]) for k in near):
             return i
     return None
 
 
-def check_scene(scene: Scene, source: Any = None, shape: CarShape = CarShape()) -> None:
-    """Raise :class:`SceneError` for the first invalid task of ``scene``."""
+def check_scene(scene: Scene, source: Any = None, shape: CarShape = CarShape(),
+                limits: VehicleLimits = VehicleLimits()) -> None:
+    """Raise :class:`SceneError` for the first invalid task of ``scene`` (see :func:`task_problems`)."""
     for i in range(len(scene.tasks)):
-        problems = task_problems(scene, i, shape)
+        problems = task_problems(scene, i, shape, limits)
         if problems:
             key, problem = problems[0]
             raise SceneError(source if source is not None else scene.name, key, problem)

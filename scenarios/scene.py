@@ -11,7 +11,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scenarios.polygons import check_polygon, convex_parts
+from scenarios.polygons import check_polygon, split_convex
+
+MAX_MAP_SIDE = 10_000.0      # m: a map's largest side (10 km; the shipped maps are at most 100 m)
+MAX_CONTROL_PERIOD = 10_000  # steps an NPC's control row is held at most (1,000 s at dt = 0.1 s)
 
 
 def _vector(value, size: int, what: str) -> np.ndarray:
@@ -50,20 +53,25 @@ class Polygon:
     """A static obstacle drawn as a simple polygon (convex or not), ``points`` (k, 2) in order.
 
     The outline is checked when made (``scenarios.polygons.check_polygon``) and kept
-    counter-clockwise; ``parts`` are the convex pieces the simulator and planners collide with.
+    counter-clockwise; ``parts`` are the convex pieces the simulator and planners collide with,
+    ``bounds`` their boxes ``(m, 4)`` of (x_min, y_min, x_max, y_max), to test only the parts near.
     """
 
     points: np.ndarray
     parts: tuple[np.ndarray, ...] = field(init=False, repr=False)
+    bounds: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         points = check_polygon(self.points)
         points.setflags(write=False)
-        parts = tuple(convex_parts(points))
+        parts = tuple(split_convex(points))
         for part in parts:
             part.setflags(write=False)
+        bounds = np.array([np.r_[p.min(0), p.max(0)] for p in parts]).reshape(-1, 4)
+        bounds.setflags(write=False)
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "parts", parts)
+        object.__setattr__(self, "bounds", bounds)
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,7 +112,8 @@ class Task:
 
 @dataclass(frozen=True, eq=False)
 class Scene:
-    """A map of ``size = (width, height)`` metres, the box [0, width] x [0, height].
+    """A map of ``size = (width, height)`` metres, the box [0, width] x [0, height], each side
+    at most ``MAX_MAP_SIDE``.
 
     Its static obstacles are ``boxes`` (the common case) and ``polygons``."""
 
@@ -117,11 +126,18 @@ class Scene:
     polygons: tuple[Polygon, ...] = ()
 
     def __post_init__(self) -> None:
-        size = tuple(float(s) for s in self.size)
+        try:
+            size = tuple(float(s) for s in self.size)
+        except (TypeError, ValueError, OverflowError):  # OverflowError: an int beyond any float
+            size = (np.nan,)
         if len(size) != 2 or not all(np.isfinite(size)) or min(size) <= 0:
             raise ValueError(f"Scene {self.name!r}: size must be two positive numbers, got {self.size!r}")
-        if self.control_period < 1:
-            raise ValueError(f"Scene {self.name!r}: control_period must be >= 1, got {self.control_period}")
+        if max(size) > MAX_MAP_SIDE:
+            raise ValueError(f"Scene {self.name!r}: a map side is at most {MAX_MAP_SIDE:g} m "
+                             f"(scenarios.scene.MAX_MAP_SIDE), got {self.size!r}")
+        if not 1 <= self.control_period <= MAX_CONTROL_PERIOD:
+            raise ValueError(f"Scene {self.name!r}: control_period must lie in [1, {MAX_CONTROL_PERIOD}] "
+                             f"(scenarios.scene.MAX_CONTROL_PERIOD), got {self.control_period}")
         object.__setattr__(self, "size", size)
         object.__setattr__(self, "boxes", tuple(self.boxes))
         object.__setattr__(self, "tasks", tuple(self.tasks))

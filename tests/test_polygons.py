@@ -6,8 +6,10 @@ the SAT and the ray casts, pymunk (a second implementation) for collision and li
 polygon scenes, and the pymunk env for the batched env step by step.
 """
 
+import itertools
 import json
 import math
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -89,6 +91,68 @@ def test_a_convex_polygon_stays_one_part_and_clockwise_input_is_turned():
     assert Shape(part).exterior.is_ccw and Shape(part).equals(Shape(square))
     closed = check_polygon([[0, 0], [2, 0], [2, 2], [0, 0]])  # a closing point is dropped
     assert closed.shape == (3, 2)
+
+
+def greedy_merge(points):
+    """The convex split by its definition, pair by pair: after each merge, the first pair (in
+    index order) of parts that share an edge and whose union is convex merges, into the lower
+    index, until none does. O(n^3), so for small polygons only: the reference for the heap."""
+    poly = Shape(check_polygon(points))
+    parts = [t for t in shapely.get_parts(shapely.constrained_delaunay_triangles(poly)) if t.area > 1e-9]
+    merged = True
+    while merged:
+        merged = False
+        for i, j in itertools.combinations(range(len(parts)), 2):
+            if parts[i].intersection(parts[j]).length <= 1e-9:
+                continue
+            union = shapely.union(parts[i], parts[j]).normalize()
+            if union.geom_type == "Polygon" and union.convex_hull.area - union.area <= 1e-9 * union.area:
+                parts[i], merged = union, True
+                del parts[j]
+                break
+    return parts
+
+
+def test_the_split_is_the_greedy_merge_by_its_definition():
+    rng = np.random.default_rng(21)
+    shapes = [star(rng, 0, 0, 0.5, 3.0, int(rng.integers(4, 60))) for _ in range(40)]
+    shapes += [np.round(star(rng, 0, 0, 1, 6, int(rng.integers(5, 30)))) for _ in range(30)]  # collinear runs
+    shapes += [[[0, 0], [9, 0], [9, 3], [8, 3], [8, 1], [6, 1], [6, 3], [4, 3], [4, 1], [2, 1], [2, 3], [0, 3]]]
+    compared = 0
+    for points in shapes:
+        try:
+            outline = check_polygon(points)
+        except ValueError:
+            continue  # a rounded star that crosses itself
+        if Shape(outline).convex_hull.area - Shape(outline).area <= 1e-9 * max(1.0, Shape(outline).area):
+            continue  # convex: one part, no merging
+        want = [np.asarray(shapely.orient_polygons(shapely.simplify(p, 0.0)).exterior.coords)[:-1] for p in
+                greedy_merge(outline)]
+        got = convex_parts(outline)
+        assert len(got) == len(want)
+        for g, w in zip(got, want):
+            np.testing.assert_array_equal(g, w)
+        compared += 1
+    assert compared > 50
+
+
+def test_a_2000_vertex_polygon_reads_well_under_a_second(tmp_path):
+    # the split once tried every pair after every merge: 402 vertices took 34 s
+    points = star(np.random.default_rng(0), 50, 50, 10, 30, 2000)
+    data = _lot_dict([points.tolist()])
+    data["size"] = [100, 100]
+    data["tasks"] = [{"start": [2.0, 2.0, 0.0, 0.0, 0.0], "goal": [90.0, 3.0, 0.0, 0.0, 0.0]}]
+    path = tmp_path / "star.json"
+    path.write_text(json.dumps(data))
+    started = time.process_time()
+    scene = io.read(path)
+    assert time.process_time() - started < 1.0
+    (polygon,) = scene.polygons
+    shapes = [Shape(p) for p in polygon.parts]
+    assert all(s.convex_hull.area - s.area <= 1e-9 * s.area for s in shapes)
+    assert shapely.union_all(shapes).symmetric_difference(Shape(points)).area < 1e-6
+    assert sum(s.area for s in shapes) == pytest.approx(Shape(points).area, rel=1e-9)
+    assert len(polygon.parts) < 0.6 * len(points)  # merged, far from the 1,998 triangles
 
 
 @pytest.mark.parametrize("points, message", [
