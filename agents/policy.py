@@ -42,18 +42,18 @@ from stable_baselines3.td3.policies import TD3Policy
 from polamp_env.config import FEATURES, ConfigError, default_config, policy_config, resolve, spaces
 
 CHECKPOINTS = Path(__file__).parent / "checkpoints"
-SHIPPED = CHECKPOINTS / "polamp_ppo.zip"  # the empty stage (96 % at 0.3 m): the steer in open space
-# the static stage (90 % on the static fragments): the planners' default until 2026-12-20
+SHIPPED = CHECKPOINTS / "polamp_ppo.zip"  # the empty stage: the steer in open space
+# the static stage (the 12 fragments of Map1): the steer among boxes only
 STATIC = CHECKPOINTS / "polamp_ppo_static.zip"
 # the moving-car campaign's best (predictive lidar, trained at 0.3 m among one to eleven cars and the
-# planners' queries); it lifted POLAMP-RRT on Map1-3 from 57-69 % to 81-84 %
+# planners' queries): the planners' default
 DYNAMIC = CHECKPOINTS / "polamp_ppo_dynamic.zip"
 # a car with reverse gear (the reverse stages, then the static one with reverse: 90 % at 0.3 m); plan with
 # it under reverse: True (polamp plan --reverse --checkpoint it)
 REVERSE = CHECKPOINTS / "polamp_ppo_reverse.zip"
 # the parking policy: reverse gear, trained to back up and to stop at its targets in small stall lots
 # (A*-CMP's demonstrations, then PPO, stage lot-stops); plan with it under reverse: True and node_speed 0.5
-# (polamp plan --reverse --node-speed 0.5 --checkpoint it): 98 % of lot-stalls with POLAMP-RRT
+# (polamp plan --reverse --node-speed 0.5 --checkpoint it)
 LOTS = CHECKPOINTS / "polamp_ppo_lots.zip"
 # the policy the planners and the sweeps use when given none; it changes only with the committed
 # sweeps rerun for it (their rows record their checkpoint's sha256)

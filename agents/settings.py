@@ -10,9 +10,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
+from scenarios.tolerance import TRAIN_TOLERANCE
+
 # the goal tolerance schedule (m, rad), ending at the paper's 0.3 m / 10 deg; the 0.45 m step keeps
 # a policy's success from collapsing when misses stop counting (docs/training/README.md)
-TOLERANCES = ((1.0, math.radians(20)), (0.6, math.radians(15)), (0.45, math.radians(12)), (0.3, math.pi / 18))
+TOLERANCES = ((1.0, math.radians(20)), (0.6, math.radians(15)), (0.45, math.radians(12)), TRAIN_TOLERANCE.pair)
 GATE = 0.8  # validation success at a step's tolerance that moves on to the next step
 
 

@@ -60,6 +60,7 @@ from planners import Problem, plan, policy_net
 from planners.lattice import forward_path_exists
 from planners.querylog import KINDS, QueryLog
 from planners.steer import OUTCOMES
+from scenarios import tolerance
 from scenarios.io import task_problems
 from scenarios.scene import Scene, Task
 
@@ -71,7 +72,7 @@ SEED = 2023
 RRT_SEEDS = (0, 1, 2)
 RUNS = [("rrt", s) for s in RRT_SEEDS] + [("astar", 0)]
 PLANNERS = ("rrt", "astar")
-TRAIN_TOLERANCE = (0.3, math.radians(10))
+TRAIN_TOLERANCE = tolerance.TRAIN_TOLERANCE.pair
 CELLS = [(kind, ok) for kind in KINDS for ok in (True, False)]  # (kind, reached?)
 
 

@@ -58,6 +58,10 @@ class RRTSettings(SearchSettings):
     turn_margin: float = 1.5
     # keep every neighbour's arrival (they were steered in one batch anyway), not only the nearest
     keep_all: bool = True
+    # > 0 s, among moving cars (not in the paper): where no extension of a sample arrives, each one's
+    # collision-free prefix, braked to rest, joins the tree if standing there this long is safe
+    # (``Search.salvage``)
+    partial: float = 0.0
 
     def check(self) -> None:
         super().check()
@@ -72,6 +76,8 @@ class RRTSettings(SearchSettings):
         require(is_non_negative(self.heading_weight), "heading_weight", "a number of metres per radian >= 0",
                 self.heading_weight)
         require(is_positive(self.turn_margin), "turn_margin", "a positive factor", self.turn_margin)
+        require(is_non_negative(self.partial), "partial", "a number of seconds >= 0 (0: failed extensions are dropped)",
+                self.partial)
 
 
 class POLAMPRRT(Search):
@@ -173,11 +179,15 @@ class POLAMPRRT(Search):
                     goals.append(goal)
             added = []
             if nodes:
-                for node, hold, segment in self.extend_or_wait(nodes, np.array(goals)):
+                arrivals = self.extend_or_wait(nodes, np.array(goals))
+                for node, hold, segment in arrivals:
                     if segment.reached:
                         added.append(self.add_edge(node, hold, segment))
                         if not self.settings.keep_all:
                             break
+                if not added and self.settings.partial > 0 and len(self.problem.npcs):
+                    for node, hold, segment in self.salvage(arrivals, self.settings.partial):
+                        added.append(self.add_edge(node, hold, segment))
             if added and self.try_goal(added):
                 return
 

@@ -169,10 +169,12 @@ class SearchSettings(PlannerSettings):
     # > 0, and only among moving cars (not in the paper, whose policy brakes by itself): the
     # planner may stop and stand this many seconds. Every goal attempt (and every RRT
     # extension) is steered both at once and after standing; A* also gets a stop-and-wait
-    # successor (A*-CMP has such primitives). On the dynamic stage's validation tasks, waiting
-    # 0-10 s before setting off lifts the static-stage policy from 24 % to 60 % success
-    # (benchmarks/dynamic_stage_oracle.py)
+    # successor (A*-CMP has such primitives); docs/planning/README.md has what it measured
     wait: float = 0.0
+    # > 0 s (not in the paper): RL-Steer's safety filter (``planners.safety``) checks each policy
+    # step against the cars' known futures this far ahead and, where it leads into one, takes the
+    # nearest safe action (brake, keep the speed, speed up; the policy's steering, straight, full lock)
+    safety_horizon: float = 0.0
 
     @property
     def extension_tolerance(self) -> tuple[float, ...]:
@@ -194,6 +196,8 @@ class SearchSettings(PlannerSettings):
         require(self.goal_cone is None or is_positive_pair(self.goal_cone), "goal_cone",
                 "(bearing, heading difference) in radians, both positive, or None (no cone)", self.goal_cone)
         require(is_non_negative(self.wait), "wait", "a number of seconds >= 0 (0: never stand still)", self.wait)
+        require(is_non_negative(self.safety_horizon), "safety_horizon",
+                "a number of seconds >= 0 (0: no safety filter)", self.safety_horizon)
 
 
 def check_node_speed(settings: PlannerSettings) -> None:
@@ -266,7 +270,7 @@ class Search(ABC):
         with a classical controller builds that instead)."""
         s, net = self.settings, policy_net(policy)
         self.problem = self.problem.for_policy(env_config_for(net))  # observed as the policy was trained
-        return RLSteer(net, self.problem, s.tolerance, s.steer_steps)
+        return RLSteer(net, self.problem, s.tolerance, s.steer_steps, s.safety_horizon)
 
     def make_stop_steer(self, stop_policy: PolicyLike, stop_steer: Steer | None) -> Steer | None:
         """The steer to stops (``stop_policy``'s RL-Steer, or ``stop_steer`` as given), or None
@@ -281,7 +285,8 @@ class Search(ABC):
         if stop_steer is None:
             net = policy_net(stop_policy)
             check_stop_pair(self.problem, net)
-            stop_steer = RLSteer(net, self.problem, self.settings.tolerance, self.settings.steer_steps)
+            stop_steer = RLSteer(net, self.problem, self.settings.tolerance, self.settings.steer_steps,
+                                 self.settings.safety_horizon)
         check_steer(stop_steer)
         return stop_steer
 
@@ -362,6 +367,33 @@ class Search(ABC):
             if not out[i][1].reached and late.reached:
                 out[i] = (holds[i], late)
         return out
+
+    def salvage(self, failed: list[tuple[int, Segment | None, Segment]], seconds: float
+                ) -> list[tuple[int, Segment | None, Segment]]:
+        """Rollouts that did not arrive keep their collision-free prefix, braked to rest where
+        standing there ``seconds`` stays clear of the cars (the steer's hold checks it): a node
+        from which the car may go on once the traffic has passed, instead of nothing. A prefix
+        backs off from a collision far enough to brake before it; one under a metre is dropped."""
+        limits, kept = self.problem.limits, []
+        for node, hold, segment in failed:
+            n = len(segment.controls)
+            if segment.outcome == "collision":
+                speed = abs(segment.states[max(n - 1, 0), 3])
+                n -= math.ceil(speed / (limits.a_max * limits.dt)) + 1
+            elif segment.outcome != "timeout":
+                continue
+            if n < 1 or np.hypot(*(segment.states[n, :2] - segment.states[0, :2])) < 1.0:
+                continue
+            kept.append((node, hold, segment, n))
+        if not kept:
+            return []
+        ends = np.array([seg.states[n] for _, _, seg, n in kept])
+        braking = math.ceil(np.abs(ends[:, 3]).max() / (limits.a_max * limits.dt) - 1e-9) * limits.dt
+        holds = self.steer.hold(ends, np.array([seg.first_step + n for _, _, seg, n in kept], dtype=np.int64),
+                                braking + seconds)
+        return [(node, hold, Segment(np.concatenate([seg.states[:n + 1], stand.states[1:]]),
+                                     np.concatenate([seg.controls[:n], stand.controls]), seg.first_step, "reached"))
+                for (node, hold, seg, n), stand in zip(kept, holds) if stand.reached]
 
     def add_edge(self, node: int, hold: Segment | None, segment: Segment) -> int:
         """``segment`` below ``node``, through a standing node first when it was steered after a wait."""

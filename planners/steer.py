@@ -23,7 +23,7 @@ import numba
 import numpy as np
 from numba.typed import List
 
-from planners import controllers
+from planners import controllers, safety as safety_filter
 from planners.problem import PlanningError, Problem
 from polamp_env import core
 from polamp_env.config import FEATURES
@@ -130,7 +130,7 @@ def _forward(x, weights, biases, activations, out):
 
 @numba.njit(cache=True)
 def _rollout_batch(kind, params, starts, first_steps, targets, max_steps, n_inputs, weights, biases, activations,
-                   packed, npc_centers, p, spec, tolerance, states, controls, lengths, outcomes):
+                   packed, npc_centers, p, spec, tolerance, safety, states, controls, lengths, outcomes):
     """Roll every candidate out under controller ``kind`` (``planners.controllers``: the policy,
     a hold, or a classical law with its ``params``); ``states[i, :lengths[i] + 1]`` and
     ``controls[i, :lengths[i]]``. After every step the car is checked against the boxes, the
@@ -145,6 +145,8 @@ def _rollout_batch(kind, params, starts, first_steps, targets, max_steps, n_inpu
     new, wanted = np.empty((1, 5)), np.empty((1, 2))
     control = np.zeros(2)
     last = np.zeros(spec.offsets.shape[0])
+    near, work, probe = np.empty(max(n_npcs, 1), dtype=np.int64), np.empty((1, 5)), np.empty((1, 5))
+    probe_wanted, probe_car, probe_other = np.empty((1, 2)), np.empty(core.RECT), np.empty(core.RECT)
     for i in range(starts.shape[0]):
         state = starts[i].copy()
         state[3] = min(max(state[3], p[core.V_MIN]), p[core.V_MAX])
@@ -164,6 +166,9 @@ def _rollout_batch(kind, params, starts, first_steps, targets, max_steps, n_inpu
                     obs[m] = obs32[m]
                 _forward(obs, weights, biases, activations, action)
                 control[0], control[1] = action[0] * p[core.A_MAX], action[1] * p[core.OMEGA_MAX]
+                if safety > 0:  # the policy proposes; the cars' known futures may overrule it
+                    safety_filter.filter_control(state, control, now, safety, p, packed, npc_centers, n_npcs, near,
+                                                 work, probe, probe_wanted, probe_car, probe_other)
             else:
                 controllers.control(kind, params, state, targets[i], tolerance, now, packed, npc_centers, p, control)
             hit = core.drive(state, control[:1], control[1:], p, packed, 0, npc_centers[now + 1], n_npcs, new,
@@ -221,6 +226,7 @@ class ControllerSteer:
         self.tolerance = np.array(tolerance, dtype=np.float64)
         self.max_steps = int(max_steps if max_steps is not None else problem.env_config["max_steps"])
         self.rollouts = 0  # how many candidates were steered, for the planners' statistics
+        self.safety = 0  # the safety filter's horizon in steps (RL-Steer's setting; 0: off)
 
     def _net(self) -> tuple:
         """The policy's input size and layers for the loop (a classical controller has none)."""
@@ -255,8 +261,9 @@ class ControllerSteer:
         controls = np.empty((n, limit, 2))
         lengths = np.empty(n, dtype=np.int64)
         outcomes = np.empty(n, dtype=np.int64)
+        safety = self.safety if kind == controllers.POLICY else 0
         _rollout_batch(kind, self.params, starts, first_steps, targets, limit, *net, pr.packed, pr.npc_centers,
-                       pr.params, pr.obs_spec, tol, states, controls, lengths, outcomes)
+                       pr.params, pr.obs_spec, tol, safety, states, controls, lengths, outcomes)
         return [Segment(states[i, :lengths[i] + 1].copy(), controls[i, :lengths[i]].copy(), int(first_steps[i]),
                         OUTCOMES[outcomes[i]]) for i in range(n)]
 
@@ -284,10 +291,11 @@ def gear_mismatch(policy_reverses: bool, problem_reverses: bool) -> str | None:
 
 
 class RLSteer(ControllerSteer):
-    """RL-Steer: the rollouts driven by the learned ``policy`` (its MLP inside the loop)."""
+    """RL-Steer: the rollouts driven by the learned ``policy`` (its MLP inside the loop);
+    ``safety_horizon`` > 0 s puts the safety filter between the policy and the car."""
 
     def __init__(self, policy: PolicyNet, problem: Problem, tolerance: tuple[float, float] = PLAN_TOLERANCE.pair,
-                 max_steps: int | None = None) -> None:
+                 max_steps: int | None = None, safety_horizon: float = 0.0) -> None:
         ours, theirs = problem.observation_space, policy.observation_space
         if policy.n_inputs != ours.shape[0]:
             raise PlanningError(f"the policy takes {policy.n_inputs} observations, the env gives {ours.shape[0]}")
@@ -299,6 +307,8 @@ class RLSteer(ControllerSteer):
                                 or "the policy's observation bounds differ from the env's")
         super().__init__(problem, tolerance, max_steps, controllers.POLICY, np.zeros(0))
         self.policy = policy
+        # > 0: each policy step is checked against the cars' known futures (``planners.safety``)
+        self.safety = safety_filter.horizon_steps(safety_horizon, problem.dt)
 
     def _net(self) -> tuple:
         net = self.policy

@@ -78,3 +78,77 @@ def test_beyond_the_cars_known_future_nothing_is_refused():
 def test_a_bad_horizon_is_named(bad):
     with pytest.raises(ValueError, match="safety_horizon"):
         safety.horizon_steps(bad, 0.1)
+
+
+# ---------------------------------------------------------------- inside RL-Steer
+
+@pytest.fixture(scope="module")
+def full_throttle():
+    """The shipped policy's layers with the output forced to full throttle, straight on."""
+    from numba.typed import List
+
+    from agents.policy import DYNAMIC
+    from planners import policy_net
+
+    net = policy_net(DYNAMIC)  # a fresh load: the layers changed below are this object's own
+    weights, biases = [w.copy() for w in net.weights], [b.copy() for b in net.biases]
+    weights[-1][:] = 0.0
+    biases[-1][:] = np.array([1.0, 0.0])
+    net.weights, net.biases = List(weights), List(biases)
+    return net
+
+
+def test_in_rl_steer_the_filter_stops_a_policy_that_drives_into_a_parked_car(full_throttle):
+    from planners.problem import Problem
+    from planners.steer import RLSteer
+    from scenarios.scene import NPCScript, Scene
+
+    start = np.array([10.0, 30.0, 0.0, 0.0, 0.0])
+    front = start[0] + P[core.CENTER_OFFSET] + P[core.HALF_LENGTH]
+    npc_rear_axle = front + 6.0 + P[core.HALF_LENGTH] - P[core.CENTER_OFFSET]  # its rear bumper 6 m ahead
+    parked = NPCScript(np.array([npc_rear_axle, 30.0, 0.0, 0.0, 0.0]), np.zeros((1, 2)))
+    goal = np.array([45.0, 30.0, 0.0, 0.0, 0.0])
+    problem = Problem(Scene("open", (60.0, 60.0)), start, goal, (parked,), horizon=30.0)
+    problem = problem.for_policy(full_throttle.trained_env)
+    target = goal[None]
+    blind = RLSteer(full_throttle, problem, max_steps=100).steer(start[None], np.zeros(1, dtype=np.int64), target)[0]
+    safe = RLSteer(full_throttle, problem, max_steps=100, safety_horizon=2.0).steer(
+        start[None], np.zeros(1, dtype=np.int64), target)[0]
+    assert blind.outcome == "collision"
+    assert safe.outcome == "timeout"  # it stood behind the car to the end of its steps
+    nose = safe.states[:, 0] + P[core.CENTER_OFFSET] + P[core.HALF_LENGTH]
+    assert nose.max() < front + 6.0 and safe.states[-1, 3] == 0.0
+    assert safe.controls[0, 0] == pytest.approx(P[core.A_MAX])  # far from the car it let the policy drive
+
+
+def test_partial_extensions_keep_the_braked_prefix_of_rollouts_that_do_not_arrive(full_throttle):
+    """A policy that cannot turn arrives nowhere (every target lies off its straight line): without
+    partial extensions the tree stays at its root; with them each kept prefix ends at rest, stood
+    there 3 s, and its path is clear of the box and the car (the independent verifier's check)."""
+    from planners.problem import Problem
+    from planners.result import stitch
+    from planners.rrt import POLAMPRRT, RRTSettings
+    from planners.verify import verify
+    from scenarios.scene import Box, NPCScript, Scene
+
+    start = np.array([10.0, 30.0, 0.0, 0.0, 0.0])
+    parked = NPCScript(np.array([30.0, 30.0, 0.0, 0.0, 0.0]), np.zeros((1, 2)))
+    scene = Scene("open", (60.0, 60.0), (Box(20.0, 45.0, 0.0, 4.0, 2.0),))
+    problem = Problem(scene, start, np.array([50.0, 10.0, 0.0, 0.0, 0.0]), (parked,), horizon=60.0)
+    grown = {}
+    for partial in (0.0, 3.0):
+        settings = RRTSettings(max_samples=8, seed=0, partial=partial, goal_distance=1.0)
+        search = POLAMPRRT(problem, full_throttle, settings)
+        search.plan()
+        grown[partial] = search
+    assert grown[0.0].tree.size == 1
+    tree = grown[3.0].tree
+    assert tree.size > 1
+    for node in range(1, tree.size):
+        segment = tree.segments[node]
+        assert segment.end[3] == 0.0 and np.all(segment.states[-31:, 3] == 0.0)  # 3 s at rest at its end
+        traj = stitch(tree.path(node), problem.dt)
+        steps = np.rint(traj[:, 0] / problem.dt).astype(np.int64)
+        checked = verify(traj, problem.size, problem.scene.box_array(), problem.npc_poses_at_steps(steps),
+                         traj[-1, 1:6], problem.car, problem.limits, problem.start)
+        assert checked.ok, checked.problems
