@@ -11,7 +11,10 @@ Levers (planner settings; "off" is the paper's algorithm as shipped):
 - ``safety``: RL-Steer's safety filter, 2 s ahead (``safety_horizon``; ``planners.safety``);
 - ``partial``: RRT keeps the braked, collision-free prefix of extensions that do not arrive, where
   standing there 3 s is safe (``partial``; ``Search.salvage``);
-- ``safety+partial``: both.
+- ``waits``: where a steer fails, it is tried again after standing 1, 2, 4 or 8 s, the first that
+  is safe to stand and then arrives kept; POLAMP-A* gets a stop-and-wait successor of each
+  (``wait_choices``);
+- ``all``: the three together.
 """
 
 from __future__ import annotations
@@ -25,8 +28,9 @@ from polamp.sweeps import fmt, read_rows, summarise, sweep, sweep_parser
 from report import BENCHMARKS_MD, ROOT, machine_line, shown, write_section
 
 RESULTS = ROOT / "benchmarks" / "results"
-LEVERS = {"off": {}, "safety": {"safety_horizon": 2.0}, "partial": {"partial": 3.0},
-          "safety+partial": {"safety_horizon": 2.0, "partial": 3.0}}
+WAITS = [1.0, 2.0, 4.0, 8.0]
+LEVERS = {"off": {}, "safety": {"safety_horizon": 2.0}, "partial": {"partial": 3.0}, "waits": {"wait_choices": WAITS},
+          "all": {"safety_horizon": 2.0, "partial": 3.0, "wait_choices": WAITS}}
 N_HARDEST = 20
 
 

@@ -89,7 +89,8 @@ class POLAMPAStar(Search):
         # with a stop steer, a stop (where the gear may change) and a moving arrival are two states
         key += (bool(state[3] == 0.0),) if self.stop_steer is not None else ()
         # with waiting, the same place later is another state: key it by time in wait-long bins
-        return key + (int(step * self.problem.dt // self.wait),) if self.wait > 0 else key
+        bin_s = self.wait if self.wait > 0 else min(self.wait_choices, default=0.0)
+        return key + (int(step * self.problem.dt // bin_s),) if bin_s > 0 else key
 
     def _h(self, states: np.ndarray) -> np.ndarray:
         """Seconds to the goal at the primitives' speed, per state (rows); inf: the map says it
@@ -118,11 +119,13 @@ class POLAMPAStar(Search):
             expansions += 1
             ends = self.primitives(node)
             self.count_samples(len(ends))
-            if not len(ends) and self.wait <= 0:
+            if not len(ends) and self.wait <= 0 and not self.wait_choices:
                 continue
             segments = self.steer_to_states([node] * len(ends), ends)
             if self.wait > 0:
                 segments += self.steer.hold(tree.states[node][None], [tree.steps[node]], self.wait)
+            for seconds in self.wait_choices:  # a stop-and-wait successor of each duration
+                segments += self.steer.hold(tree.states[node][None], [tree.steps[node]], seconds)
             new = []
             arrived = [segment for segment in segments if segment.reached]
             hs = self._h(np.array([segment.end for segment in arrived])) if arrived else []

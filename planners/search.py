@@ -171,6 +171,10 @@ class SearchSettings(PlannerSettings):
     # extension) is steered both at once and after standing; A* also gets a stop-and-wait
     # successor (A*-CMP has such primitives); docs/planning/README.md has what it measured
     wait: float = 0.0
+    # among moving cars (not in the paper): stand-still durations in s to try, shortest first, where
+    # a steer at once fails: each extension (and goal attempt) may go on after the first of them that
+    # is safe to stand and then arrives; A* gets a stop-and-wait successor of each. () : ``wait`` alone
+    wait_choices: tuple[float, ...] = ()
     # > 0 s (not in the paper): RL-Steer's safety filter (``planners.safety``) checks each policy
     # step against the cars' known futures this far ahead and, where it leads into one, takes the
     # nearest safe action (brake, keep the speed, speed up; the policy's steering, straight, full lock)
@@ -196,6 +200,8 @@ class SearchSettings(PlannerSettings):
         require(self.goal_cone is None or is_positive_pair(self.goal_cone), "goal_cone",
                 "(bearing, heading difference) in radians, both positive, or None (no cone)", self.goal_cone)
         require(is_non_negative(self.wait), "wait", "a number of seconds >= 0 (0: never stand still)", self.wait)
+        require(isinstance(self.wait_choices, (tuple, list)) and all(is_positive(d) for d in self.wait_choices),
+                "wait_choices", "a list of seconds, each > 0 (empty: wait alone)", self.wait_choices)
         require(is_non_negative(self.safety_horizon), "safety_horizon",
                 "a number of seconds >= 0 (0: no safety filter)", self.safety_horizon)
 
@@ -258,6 +264,7 @@ class Search(ABC):
         self.tree = Tree(problem.start)
         # waiting only pays among moving cars; in a static scene it would just revisit states later
         self.wait = settings.wait if len(problem.npcs) else 0.0
+        self.wait_choices = tuple(sorted(settings.wait_choices)) if len(problem.npcs) else ()
         self.samples = 0
         self.rejected: list[str] = []
         self.exhausted = False  # set by a search whose frontier emptied before its sample limit
@@ -354,6 +361,8 @@ class Search(ABC):
         ``wait`` is on and that fails) after standing ``wait`` seconds (``hold``, None if not
         used); all in one batch."""
         tree, steer = self.tree, self.steer if steer is None else steer
+        if self.wait_choices and wait and nodes:
+            return self._steer_after_waits(nodes, targets, tolerance, max_steps, steer)
         if not (self.wait and wait) or not nodes:
             segments = steer.steer(tree.states[nodes], tree.steps[nodes], targets, tolerance, max_steps)
             return [(None, s) for s in segments]
@@ -394,6 +403,29 @@ class Search(ABC):
         return [(node, hold, Segment(np.concatenate([seg.states[:n + 1], stand.states[1:]]),
                                      np.concatenate([seg.controls[:n], stand.controls]), seg.first_step, "reached"))
                 for (node, hold, seg, n), stand in zip(kept, holds) if stand.reached]
+
+    def _steer_after_waits(self, nodes: list[int], targets: np.ndarray, tolerance, max_steps: int | None,
+                           steer: Steer) -> list[tuple[Segment | None, Segment]]:
+        """``steer_or_wait`` with ``wait_choices``: at once, then for the nodes still failing after
+        standing each duration in turn (one batch per duration), the shortest wait that arrives kept."""
+        tree = self.tree
+        out = [(None, s) for s in steer.steer(tree.states[nodes], tree.steps[nodes], targets, tolerance, max_steps)]
+        for seconds in self.wait_choices:
+            failing = [i for i, (_, segment) in enumerate(out) if not segment.reached]
+            if not failing:
+                break
+            holds = self.steer.hold(tree.states[[nodes[i] for i in failing]], tree.steps[[nodes[i] for i in failing]],
+                                    seconds)
+            stood = [(i, hold) for i, hold in zip(failing, holds) if hold.reached]
+            if not stood:
+                continue
+            late = steer.steer(np.array([hold.end for _, hold in stood]),
+                               np.array([hold.last_step for _, hold in stood], dtype=np.int64),
+                               targets[[i for i, _ in stood]], tolerance, max_steps)
+            for (i, hold), segment in zip(stood, late):
+                if segment.reached:
+                    out[i] = (hold, segment)
+        return out
 
     def add_edge(self, node: int, hold: Segment | None, segment: Segment) -> int:
         """``segment`` below ``node``, through a standing node first when it was steered after a wait."""

@@ -152,3 +152,27 @@ def test_partial_extensions_keep_the_braked_prefix_of_rollouts_that_do_not_arriv
         checked = verify(traj, problem.size, problem.scene.box_array(), problem.npc_poses_at_steps(steps),
                          traj[-1, 1:6], problem.car, problem.limits, problem.start)
         assert checked.ok, checked.problems
+
+
+@pytest.mark.parametrize("choices, waited", [((), None), ((1.0,), None), ((1.0, 4.0), 4.0)])
+def test_a_steer_goes_on_after_the_shortest_wait_that_lets_the_crossing_car_pass(full_throttle, choices, waited):
+    """Full throttle from rest to 15 m ahead: the body sweeps x = 17-19 m from about 1.4 s to 2.8 s
+    after it sets off, while a car crossing at x = 18 m (4 m/s) fills the lane from about 1.8 s to
+    3.2 s. At once or after 1 s they meet; after 4 s it is gone. Standing meanwhile is safe."""
+    from planners.problem import Problem
+    from planners.rrt import POLAMPRRT, RRTSettings
+    from scenarios.scene import NPCScript, Scene
+
+    start = np.array([10.0, 30.0, 0.0, 0.0, 0.0])
+    offset = P[core.CENTER_OFFSET]
+    crossing = NPCScript(np.array([18.0, 20.0 - offset, math.pi / 2, 4.0, 0.0]), np.zeros((1, 2)))
+    problem = Problem(Scene("open", (60.0, 80.0)), start, np.array([50.0, 70.0, 0.0, 0.0, 0.0]), (crossing,),
+                      horizon=60.0).for_policy(full_throttle.trained_env)
+    search = POLAMPRRT(problem, full_throttle, RRTSettings(wait_choices=choices))
+    target = np.array([[25.0, 30.0, 0.0, 0.0, 0.0]])
+    (hold, segment), = search.steer_or_wait([0], target, (1.0, math.radians(20)), 80)
+    if waited is None:
+        assert not segment.reached and hold is None
+    else:
+        assert segment.reached and len(hold.controls) == round(waited / problem.dt)
+        assert segment.first_step == hold.last_step
