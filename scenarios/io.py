@@ -469,12 +469,51 @@ def _polygon_hit(scene: Scene, corners: np.ndarray) -> int | None:
 
 def check_scene(scene: Scene, source: Any = None, shape: CarShape = CarShape(),
                 limits: VehicleLimits = VehicleLimits()) -> None:
-    """Raise :class:`SceneError` for the first invalid task of ``scene`` (see :func:`task_problems`)."""
-    for i in range(len(scene.tasks)):
+    """Raise :class:`SceneError` for the first invalid task of ``scene`` (see :func:`task_problems`).
+
+    Every car of every task is screened at once (spatial indexes find the boxes, polygon parts
+    and other cars near each, so a large scene takes O(n log n)); the first task screened out is
+    then described by :func:`task_problems`."""
+    for i in _suspect_tasks(scene, shape, limits):
         problems = task_problems(scene, i, shape, limits)
         if problems:
             key, problem = problems[0]
             raise SceneError(source if source is not None else scene.name, key, problem)
+
+
+def _suspect_tasks(scene: Scene, shape: CarShape, limits: VehicleLimits) -> np.ndarray:
+    """The tasks :func:`task_problems` has something to say about, in order, by the same tests
+    (only pairs whose bounding boxes meet are tested)."""
+    states, task, npc = [], [], []
+    for i, t in enumerate(scene.tasks):
+        states += [t.start, t.goal, *(n.state for n in t.npcs)]
+        task += [i] * (2 + len(t.npcs))
+        npc += [False, False] + [True] * len(t.npcs)
+    if not states:
+        return np.zeros(0, dtype=int)
+    states, task, npc = np.array(states), np.array(task), np.array(npc)
+    cars = footprint(states, shape)
+    bad = ~inside_map(cars, scene.size)
+    v, gamma = states[:, 3], states[:, 4]
+    bad |= ~((limits.v_min <= v) & (v <= limits.v_max) & (np.abs(gamma) <= limits.gamma_max))
+    car_boxes = shapely.box(*cars.min(1).T, *cars.max(1).T)
+    if scene.boxes:
+        b = scene.box_array()
+        corners = box_corners(b[:, 0], b[:, 1], b[:, 2], b[:, 3], b[:, 4])
+        near, box = shapely.STRtree(shapely.box(*corners.min(1).T, *corners.max(1).T)).query(car_boxes)
+        bad[near[rects_overlap(cars[near], corners[box])]] = True
+    parts = [part for polygon in scene.polygons for part in polygon.parts]
+    if parts:
+        bounds = np.vstack([polygon.bounds for polygon in scene.polygons])
+        near, part = shapely.STRtree(shapely.box(*bounds.T)).query(car_boxes)
+        for c, k in zip(near, part):
+            if not bad[c] and convex_overlap(cars[c], parts[k]):
+                bad[c] = True
+    a, b = shapely.STRtree(car_boxes).query(car_boxes)
+    pair = (a < b) & (task[a] == task[b]) & (npc[a] | npc[b])  # an NPC and the robot, or two NPCs
+    a, b = a[pair], b[pair]
+    bad[a[rects_overlap(cars[a], cars[b])]] = True
+    return np.unique(task[bad])
 
 
 def _pose(state: np.ndarray) -> str:

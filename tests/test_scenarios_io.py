@@ -2,6 +2,7 @@
 
 import json
 import math
+import time
 
 import numpy as np
 import pytest
@@ -184,3 +185,48 @@ def test_authors_file_errors(tmp_path):
     path.write_text("1\n20 5 0 0 20\n")
     with pytest.raises(io.SceneError, match="line 2: half sizes must be positive"):
         io.read_authors_boxes(path)
+
+
+# ---------------------------------------------------------------- the screening of large scenes
+
+def test_check_scene_finds_the_first_task_task_problems_finds():
+    # check_scene screens every car at once through spatial indexes; it must name the same task,
+    # key and problem as task_problems asked task by task, whichever task comes first
+    from scenarios.scene import Polygon
+
+    rng = np.random.default_rng(4)
+    for _ in range(6):
+        boxes = tuple(Box(*rng.uniform(0, 60, 2), rng.uniform(-3, 3), *rng.uniform(1, 4, 2)) for _ in range(6))
+        polygons = (Polygon([[40, 40], [50, 40], [50, 50], [45, 44]]), Polygon([[5, 50], [15, 52], [8, 58]]))
+
+        def state():
+            return [*rng.uniform(2, 58, 2), rng.uniform(-3, 3), rng.choice([0.0, 1.0, 4.5], p=[0.6, 0.35, 0.05]),
+                    rng.choice([0.0, 0.6], p=[0.95, 0.05])]
+        tasks = tuple(Task(state(), state(), tuple(NPCScript(state(), np.zeros((0, 2)))
+                                                   for _ in range(int(rng.integers(0, 3))))) for _ in range(25))
+        scene = Scene("r", (60.0, 60.0), boxes, tasks, polygons=polygons)
+        found = [i for i in range(len(tasks)) if io.task_problems(scene, i)]
+        assert 0 < len(found) < len(tasks)  # both kinds of task
+        for k in range(len(tasks)):
+            rest = Scene("r", (60.0, 60.0), boxes, tasks[k:], polygons=polygons)
+            first = next((i for i in found if i >= k), None)
+            if first is None:
+                io.check_scene(rest)
+                continue
+            with pytest.raises(io.SceneError) as err:
+                io.check_scene(rest)
+            assert (err.value.where, err.value.problem) == io.task_problems(rest, first - k)[0]
+
+
+def test_a_large_scene_reads_in_seconds(tmp_path):
+    # checked task by task against every box, 20,000 boxes and 5,000 tasks took minutes
+    rng = np.random.default_rng(0)
+    boxes = [[*map(float, rng.uniform([0, 0], [480, 1000])), 0.0, 1.0, 1.0] for _ in range(20_000)]
+    tasks = [{"start": [*map(float, p), 0.0, 0.0, 0.0], "goal": [*map(float, p), 1.0, 0.0, 0.0]}
+             for p in rng.uniform([510, 5], [990, 995], (5_000, 2))]
+    data = {**scene_dict(), "size": [1000.0, 1000.0], "boxes": boxes, "tasks": tasks}
+    path = write_dict(tmp_path, data)
+    started = time.process_time()
+    scene = io.read(path)
+    assert time.process_time() - started < 5.0
+    assert len(scene.boxes) == 20_000 and len(scene.tasks) == 5_000
