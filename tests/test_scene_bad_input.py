@@ -277,3 +277,19 @@ def test_a_scene_written_reads_back_with_its_npcs_and_polygons(tmp_path):
     io.write(scene, tmp_path / "s.json.gz")
     back = io.read(tmp_path / "s.json.gz")
     assert back.meta == scene.meta and io.scene_to_dict(back) == io.scene_to_dict(scene)
+
+
+def test_the_format_page_documents_every_limit():
+    from pathlib import Path
+
+    from scenarios import scene as scene_module
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "scene-format.md").read_text()
+    rows = {line.split("`")[1]: line for line in page.splitlines() if line.startswith(("| `io.MAX_", "| `scene.MAX_"))}
+    limits = {f"io.{k}": v for k, v in vars(io).items() if k.startswith("MAX_") and not k.startswith(("MAX_MAP",
+                                                                                                     "MAX_CONTROL_P"))}
+    limits |= {f"scene.{k}": v for k, v in vars(scene_module).items() if k.startswith("MAX_")}
+    assert set(rows) == set(limits)
+    for name, value in limits.items():
+        shown = {"io.MAX_FILE_BYTES": f"{value // 2**20} MiB", "io.MAX_NUMBER": f"{value:.0e}".replace("e+0", "e")}
+        assert shown.get(name, f"{value:,.0f}") in rows[name], (name, value, rows[name])
