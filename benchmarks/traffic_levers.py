@@ -14,7 +14,10 @@ Levers (planner settings; "off" is the paper's algorithm as shipped):
 - ``waits``: where a steer fails, it is tried again after standing 1, 2, 4 or 8 s, the first that
   is safe to stand and then arrives kept; POLAMP-A* gets a stop-and-wait successor of each
   (``wait_choices``);
-- ``all``: the three together.
+- ``reach``: a sample whose tangent circles are all refused by the static check is not dropped:
+  RRT extends from the nearest node along the clear one of 8 random circles that ends nearest it
+  (``reach_tries``);
+- ``all``: the four together.
 """
 
 from __future__ import annotations
@@ -30,7 +33,8 @@ from report import BENCHMARKS_MD, ROOT, machine_line, shown, write_section
 RESULTS = ROOT / "benchmarks" / "results"
 WAITS = [1.0, 2.0, 4.0, 8.0]
 LEVERS = {"off": {}, "safety": {"safety_horizon": 2.0}, "partial": {"partial": 3.0}, "waits": {"wait_choices": WAITS},
-          "all": {"safety_horizon": 2.0, "partial": 3.0, "wait_choices": WAITS}}
+          "reach": {"reach_tries": 8},
+          "all": {"safety_horizon": 2.0, "partial": 3.0, "wait_choices": WAITS, "reach_tries": 8}}
 N_HARDEST = 20
 
 

@@ -62,6 +62,10 @@ class RRTSettings(SearchSettings):
     # collision-free prefix, braked to rest, joins the tree if standing there this long is safe
     # (``Search.salvage``)
     partial: float = 0.0
+    # > 0 (not in the paper): where no neighbour's tangent circle to a sample is clear of the boxes,
+    # try this many random circles from the nearest node instead (``reachable_target``) and extend
+    # along the clear one that ends nearest the sample; 0: such a sample is dropped (Alg. 1)
+    reach_tries: int = 0
 
     def check(self) -> None:
         super().check()
@@ -76,6 +80,7 @@ class RRTSettings(SearchSettings):
         require(is_non_negative(self.heading_weight), "heading_weight", "a number of metres per radian >= 0",
                 self.heading_weight)
         require(is_positive(self.turn_margin), "turn_margin", "a positive factor", self.turn_margin)
+        require(is_whole(self.reach_tries, 0), "reach_tries", "a whole number >= 0", self.reach_tries)
         require(is_non_negative(self.partial), "partial", "a number of seconds >= 0 (0: failed extensions are dropped)",
                 self.partial)
 
@@ -165,6 +170,24 @@ class POLAMPRRT(Search):
                 return False
         return True
 
+    def reachable_target(self, node: int, sample: np.ndarray) -> np.ndarray | None:
+        """Where the car at ``node`` can go towards ``sample``: of ``reach_tries`` random circles
+        leaving it (bearing within ``max_bearing``, 2 m to R_ext), the end of the clear one
+        nearest ``sample``; None when none is clear."""
+        origin, s = self.tree.states[node], self.settings
+        best, best_distance = None, math.inf
+        for _ in range(s.reach_tries):
+            bearing = self.rng.uniform(-s.max_bearing, s.max_bearing)
+            chord = self.rng.uniform(2.0, s.extend_radius)
+            backwards = self.reverse and self.rng.uniform() < 0.5
+            way = origin[2] + (math.pi if backwards else 0.0) + bearing
+            point = np.array([origin[0] + chord * math.cos(way), origin[1] + chord * math.sin(way),
+                              wrap_angle(origin[2] + 2 * bearing), 0.0, 0.0])
+            distance = float(np.hypot(*(point[:2] - sample[:2])))
+            if distance < best_distance and self.reachable(node, point):
+                best, best_distance = point, distance
+        return best
+
     def _run(self) -> None:
         for _ in range(self.settings.max_samples):
             if self.out_of_time():
@@ -177,6 +200,11 @@ class POLAMPRRT(Search):
                 if self.reachable(int(node), goal):
                     nodes.append(int(node))
                     goals.append(goal)
+            if not nodes and self.settings.reach_tries > 0:
+                node = int(self.nearest(target)[0])
+                reach = self.reachable_target(node, target)
+                if reach is not None:
+                    nodes, goals = [node], [reach]
             added = []
             if nodes:
                 arrivals = self.extend_or_wait(nodes, np.array(goals))

@@ -12,6 +12,7 @@ import pytest
 
 from planners import safety
 from polamp_env import core
+from scenarios import kinematics
 from scenarios.kinematics import CarShape, VehicleLimits
 
 P = core.car_params(VehicleLimits(), CarShape())
@@ -176,3 +177,28 @@ def test_a_steer_goes_on_after_the_shortest_wait_that_lets_the_crossing_car_pass
     else:
         assert segment.reached and len(hold.controls) == round(waited / problem.dt)
         assert segment.first_step == hold.last_step
+
+
+def test_a_sample_beyond_a_wall_still_extends_along_a_circle_the_car_can_drive(full_throttle):
+    """In a 6 m corridor a sample 20 m to the side asks for a turn into the wall: no tangent circle
+    is clear; ``reachable_target`` finds one along the corridor, its end inside it (shapely)."""
+    from shapely.geometry import Polygon as ShapelyPolygon
+
+    from planners.problem import Problem
+    from planners.rrt import POLAMPRRT, RRTSettings
+    from scenarios.scene import Box, Scene
+
+    walls = (Box(50.0, 26.0, 0.0, 100.0, 2.0), Box(50.0, 34.0, 0.0, 100.0, 2.0))  # the lane is y = 27-33
+    start = np.array([10.0, 30.0, 0.0, 0.0, 0.0])
+    problem = Problem(Scene("corridor", (100.0, 60.0), walls), start, np.array([90.0, 30.0, 0.0, 0.0, 0.0]))
+    search = POLAMPRRT(problem, full_throttle, RRTSettings(reach_tries=16, seed=3))
+    sample = np.array([15.0, 50.0, 1.5, 0.0, 0.0])
+    assert not search.reachable(0, search.extend(0, sample))  # Alg. 1 drops this sample
+    point = search.reachable_target(0, sample)
+    assert point is not None
+    body = ShapelyPolygon(kinematics.footprint(point))
+    assert not any(body.intersects(ShapelyPolygon(kinematics.box_corners(b.x, b.y, b.theta, b.length, b.width)))
+                   for b in walls)
+    assert 2.0 - 1e-9 <= math.hypot(point[0] - start[0], point[1] - start[1]) <= 10.0 + 1e-9
+    blocked = POLAMPRRT(problem, full_throttle, RRTSettings(reach_tries=0, seed=3))
+    assert blocked.reachable_target(0, sample) is None
