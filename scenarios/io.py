@@ -104,6 +104,8 @@ def read(path: str | Path, validate: bool = True, shape: CarShape = CarShape(),
         raise SceneError(path, "file",
                          "nested too deeply to be a scene (arrays or objects inside one another)") from exc
     if hooks.suspect or _LARGE.search(text):  # only then is every value looked at
+        if isinstance(data, dict):
+            _known_keys(data, SCENE_KEYS, "", path)  # an unknown key's name before what it holds
         _check_values(data, path)
     scene = scene_from_dict(data, path)
     if validate:
@@ -258,7 +260,14 @@ def _known_keys(obj: dict, known: tuple[str, ...], where: str, source: Any) -> N
 
 
 def _join(where: str, key: str | int) -> str:
-    return f"{where}[{key}]" if isinstance(key, int) else (f"{where}.{key}" if where else key)
+    if isinstance(key, int):
+        return f"{where}[{key}]"
+    if not _NAME.fullmatch(key):  # a key such as "" or "a.b" would make the path ambiguous
+        return f"{where}[{key!r:.40}]"
+    return f"{where}.{key}" if where else key
+
+
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 def _numbers(value: Any, length: int | None, where: str, source: Any) -> list[float]:
@@ -493,27 +502,48 @@ def _suspect_tasks(scene: Scene, shape: CarShape, limits: VehicleLimits) -> np.n
         return np.zeros(0, dtype=int)
     states, task, npc = np.array(states), np.array(task), np.array(npc)
     cars = footprint(states, shape)
-    bad = ~inside_map(cars, scene.size)
+    inside = inside_map(cars, scene.size)
     v, gamma = states[:, 3], states[:, 4]
-    bad |= ~((limits.v_min <= v) & (v <= limits.v_max) & (np.abs(gamma) <= limits.gamma_max))
-    car_boxes = shapely.box(*cars.min(1).T, *cars.max(1).T)
-    if scene.boxes:
+    bad = ~inside | ~((limits.v_min <= v) & (v <= limits.v_max) & (np.abs(gamma) <= limits.gamma_max))
+    lo, hi = cars.min(1), cars.max(1)
+    outlines = shapely.polygons(cars)
+    if scene.boxes:  # GEOS's exact intersects (touching included) first, then the test with its tolerance
         b = scene.box_array()
         corners = box_corners(b[:, 0], b[:, 1], b[:, 2], b[:, 3], b[:, 4])
-        near, box = shapely.STRtree(shapely.box(*corners.min(1).T, *corners.max(1).T)).query(car_boxes)
-        bad[near[rects_overlap(cars[near], corners[box])]] = True
-    parts = [part for polygon in scene.polygons for part in polygon.parts]
-    if parts:
-        bounds = np.vstack([polygon.bounds for polygon in scene.polygons])
-        near, part = shapely.STRtree(shapely.box(*bounds.T)).query(car_boxes)
-        for c, k in zip(near, part):
-            if not bad[c] and convex_overlap(cars[c], parts[k]):
-                bad[c] = True
-    a, b = shapely.STRtree(car_boxes).query(car_boxes)
-    pair = (a < b) & (task[a] == task[b]) & (npc[a] | npc[b])  # an NPC and the robot, or two NPCs
-    a, b = a[pair], b[pair]
-    bad[a[rects_overlap(cars[a], cars[b])]] = True
+        tree = shapely.STRtree(shapely.polygons(corners))
+        bad |= _hits(tree, outlines, lambda i, k: rects_overlap(cars[i], corners[k]))
+    if scene.polygons:
+        parts = [part for polygon in scene.polygons for part in polygon.parts]
+        tree = shapely.STRtree([shapely.Polygon(part) for part in parts])
+        bad |= _hits(tree, outlines,
+                     lambda i, k: np.array([convex_overlap(cars[c], parts[p]) for c, p in zip(i, k)], dtype=bool))
+    # cars against cars of their own task: each task's (in the map) moved to its own stretch of x
+    ids = np.flatnonzero(inside)
+    shift = task[ids] * (scene.size[0] + 10.0)
+    boxes = shapely.box(lo[ids, 0] + shift, lo[ids, 1], hi[ids, 0] + shift, hi[ids, 1])
+
+    def meet(i: np.ndarray, k: np.ndarray) -> np.ndarray:
+        i, k = ids[i], ids[k]
+        out = (i != k) & (task[i] == task[k]) & (npc[i] | npc[k])  # an NPC and the robot, or two NPCs
+        out[out] = rects_overlap(cars[i[out]], cars[k[out]])
+        return out
+    bad[ids] |= _hits(shapely.STRtree(boxes), boxes, meet)
     return np.unique(task[bad])
+
+
+def _hits(tree: shapely.STRtree, shapes: np.ndarray, test) -> np.ndarray:
+    """Which of ``shapes`` intersects an item ``k`` of ``tree`` for which ``test(i, k)`` holds,
+    asked a few hundred shapes and tens of thousands of pairs at a time: memory stays bounded
+    however many items crowd one place."""
+    hit = np.zeros(len(shapes), dtype=bool)
+    for start in range(0, len(shapes), 256):
+        near, item = tree.query(shapes[start:start + 256], predicate="intersects")
+        near += start
+        for s in range(0, len(near), 1 << 16):
+            i, k = near[s:s + (1 << 16)], item[s:s + (1 << 16)]
+            todo = ~hit[i]
+            hit[i[todo][test(i[todo], k[todo])]] = True
+    return hit
 
 
 def _pose(state: np.ndarray) -> str:
