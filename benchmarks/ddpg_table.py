@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from report import BENCHMARKS_MD, ROOT, shown, write_section
+from scenarios.tolerance import TRAIN_TOLERANCE
 
 RESULTS = Path(__file__).resolve().parent / "results" / "ddpg_table.json"
 SHIPPED = ROOT / "agents" / "checkpoints" / "ddpg"  # the agents' shipped best checkpoints, <run>.zip
@@ -106,7 +107,7 @@ def evaluate_agent(agent: Agent, checkpoint: Path) -> dict:
     model = load_policy(checkpoint)
     if algo_of(model) != "ddpg":
         raise SystemExit(f"ddpg_table: {checkpoint} is not a DDPG checkpoint")
-    heading = math.pi / 18 if agent.orientation else math.pi
+    heading = TRAIN_TOLERANCE.heading if agent.orientation else math.pi
     extra = trained_env_config(model) or {}
     result = evaluate(sb3_policy(model), stage(agent.stage).validation,
                       {**extra, "max_steps": 300, "goal_tolerance": {"distance": TOLERANCE, "heading": heading}})

@@ -27,9 +27,10 @@ from agents.policy import DYNAMIC, LOTS, REVERSE, SHIPPED, STATIC, load_policy, 
 from agents.stages import QUERY_VALIDATION, stage
 from polamp.sweeps import checkpoint_id
 from report import BENCHMARKS_MD, ROOT, machine_line, shown, write_section
+from scenarios.tolerance import TRAIN_TOLERANCE
 
 RESULTS = ROOT / "benchmarks" / "results" / "policy_sets.json"
-TOLERANCE = (0.3, math.radians(10.0))  # the paper's: 0.3 m, 10 degrees
+TOLERANCE = TRAIN_TOLERANCE.pair  # the paper's: 0.3 m, 10 degrees
 MAX_STEPS = 300  # the training's episode limit (Schedule.max_steps)
 POLICIES = (SHIPPED, STATIC, DYNAMIC, REVERSE, LOTS)
 WINDOWS = [f"map{m}-window{k}" for m in (2, 3) for k in range(6)]

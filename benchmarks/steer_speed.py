@@ -14,7 +14,6 @@ the median of alternating rounds. Writes the BENCHMARKS.md section ``steer_speed
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 import time
 from pathlib import Path
@@ -28,8 +27,9 @@ from planners.steer import RLSteer
 from polamp_env.batched import BatchedParkingEnv
 from report import BENCHMARKS_MD, machine_line, write_section
 from scenarios.scene import Task
+from scenarios.tolerance import TRAIN_TOLERANCE
 
-TOLERANCE = (0.3, math.radians(10.0))
+TOLERANCE = TRAIN_TOLERANCE.pair
 MAX_STEPS = 300
 BATCHES = (1, 5, 20)
 
