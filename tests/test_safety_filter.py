@@ -123,9 +123,10 @@ def test_in_rl_steer_the_filter_stops_a_policy_that_drives_into_a_parked_car(ful
 
 
 def test_partial_extensions_keep_the_braked_prefix_of_rollouts_that_do_not_arrive(full_throttle):
-    """A policy that cannot turn arrives nowhere (every target lies off its straight line): without
-    partial extensions the tree stays at its root; with them each kept prefix ends at rest, stood
-    there 3 s, and its path is clear of the box and the car (the independent verifier's check)."""
+    """A policy that cannot turn arrives only where a target lies straight ahead, at full speed;
+    without partial extensions no node is at rest. With them the tree grows by the kept prefixes:
+    each ends at rest, stood there at least 3 s, and its path is clear of the box and the car (the
+    independent verifier's check)."""
     from planners.problem import Problem
     from planners.result import stitch
     from planners.rrt import POLAMPRRT, RRTSettings
@@ -142,12 +143,13 @@ def test_partial_extensions_keep_the_braked_prefix_of_rollouts_that_do_not_arriv
         search = POLAMPRRT(problem, full_throttle, settings)
         search.plan()
         grown[partial] = search
-    assert grown[0.0].tree.size == 1
-    tree = grown[3.0].tree
-    assert tree.size > 1
-    for node in range(1, tree.size):
+    plain, tree = grown[0.0].tree, grown[3.0].tree
+    assert all(plain.states[node, 3] != 0.0 for node in range(1, plain.size))
+    kept = [node for node in range(1, tree.size) if tree.states[node, 3] == 0.0]
+    assert kept and tree.size > plain.size
+    for node in kept:
         segment = tree.segments[node]
-        assert segment.end[3] == 0.0 and np.all(segment.states[-31:, 3] == 0.0)  # 3 s at rest at its end
+        assert np.all(segment.states[-31:, 3] == 0.0)  # 3 s at rest at its end
         traj = stitch(tree.path(node), problem.dt)
         steps = np.rint(traj[:, 0] / problem.dt).astype(np.int64)
         checked = verify(traj, problem.size, problem.scene.box_array(), problem.npc_poses_at_steps(steps),
