@@ -17,7 +17,11 @@ Levers (planner settings; "off" is the paper's algorithm as shipped):
 - ``reach``: a sample whose tangent circles are all refused by the static check is not dropped:
   RRT extends from the nearest node along the clear one of 8 random circles that ends nearest it
   (``reach_tries``);
+- ``no-safety``: reach, partial and waits (the filter is the slow one);
 - ``all``: the four together.
+
+With ``--counts 50`` (say) the queries are every task of map2/map3-dyn-N instead of the hardest 20,
+in files and a section of their own (``traffic_levers-<lever>-n50``).
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 WAITS = [1.0, 2.0, 4.0, 8.0]
 LEVERS = {"off": {}, "safety": {"safety_horizon": 2.0}, "partial": {"partial": 3.0}, "waits": {"wait_choices": WAITS},
           "reach": {"reach_tries": 8},
+          "no-safety": {"partial": 3.0, "wait_choices": WAITS, "reach_tries": 8},
           "all": {"safety_horizon": 2.0, "partial": 3.0, "wait_choices": WAITS, "reach_tries": 8}}
 N_HARDEST = 20
 
@@ -52,6 +57,8 @@ def main() -> None:
     parser = sweep_parser(__doc__, RESULTS / "traffic_levers.jsonl", BENCHMARKS_MD, repeats=2, tasks=N_HARDEST)
     parser.add_argument("--levers", default=",".join(LEVERS), help=f"comma-separated, of {', '.join(LEVERS)}")
     parser.add_argument("--planners", default="rrt", help="comma-separated: rrt, astar")
+    parser.add_argument("--counts", default=None,
+                        help="comma-separated car counts: all tasks of map2/map3-dyn-N (default: the 20 hardest)")
     args = parser.parse_args()
     levers = args.levers.split(",")
     unknown = [lever for lever in levers if lever not in LEVERS]
@@ -59,7 +66,13 @@ def main() -> None:
         parser.error(f"unknown lever(s) {', '.join(unknown)}; the levers are {', '.join(LEVERS)}")
     if args.settings:
         parser.error("--settings: each lever sets its own (see --levers)")
-    tasks = hardest_tasks(args.tasks)
+    if args.counts:
+        counts = [int(n) for n in args.counts.split(",")]
+        tasks = [(f"{m}-dyn-{n}", t) for n in counts for m in ("map2", "map3") for t in range(10)]
+        tag, what = "-n" + "-".join(map(str, counts)), f"every task of map2/map3-dyn-{args.counts}"
+    else:
+        tasks, tag = hardest_tasks(args.tasks), ""
+        what = "the 20 hardest moving-car tasks (lowest POLAMP-RRT success in the committed dynamic sweep)"
     planners = args.planners.split(",")
     results = {}
     for lever in levers:
@@ -67,7 +80,7 @@ def main() -> None:
                     "npcs": int(scene.rsplit("-", 1)[1])}
                    for scene, task in tasks for p in planners for s in range(args.repeats if p == "rrt" else 1)]
         lever_args = argparse.Namespace(**{**vars(args), "settings": LEVERS[lever],
-                                           "results": args.results.with_name(f"traffic_levers-{lever}.jsonl")})
+                                           "results": args.results.with_name(f"traffic_levers-{lever}{tag}.jsonl")})
         rows, partial = sweep(queries, lever_args)
         results[lever] = (rows, partial, lever_args.results)
     lines = ["| lever | settings | planner | queries | SR | TTR, s | median runtime, s |",
@@ -80,14 +93,15 @@ def main() -> None:
                          f"{fmt(s['median_runtime'], '.1f')} |")
     table = "\n".join(lines)
     print(table)
-    subset = ", ".join(f"{scene} #{task}" for scene, task in tasks)
+    subset = ", ".join(f"{scene} #{task}" for scene, task in tasks) if not args.counts else what
     files = ", ".join(f"`{shown(path)}`" for _, _, path in results.values())
-    section = (f"## Traffic levers on the 20 hardest moving-car tasks (`python benchmarks/traffic_levers.py "
-               f"--levers {args.levers} --repeats {args.repeats} --planners {args.planners}`)\n\n"
-               f"The subset (lowest POLAMP-RRT success in the committed dynamic sweep): {subset}. "
+    counts_flag = f" --counts {args.counts}" if args.counts else ""
+    section = (f"## Traffic levers on {what} (`python benchmarks/traffic_levers.py "
+               f"--levers {args.levers} --repeats {args.repeats} --planners {args.planners}{counts_flag}`)\n\n"
+               f"The queries: {subset}. "
                f"{args.repeats} seeds for RRT, {args.time_limit:g} s per query, every success verified; "
                f"rows in {files}; {machine_line()}.\n\n{table}\n")
-    write_section(args.out, "traffic_levers", section)
+    write_section(args.out, "traffic_levers" + tag, section)
 
 
 if __name__ == "__main__":
