@@ -269,6 +269,8 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--only", choices=["big", "fragment", "dynamic", "window", "traffic", "dense", "lots"],
                         default=None)
+    parser.add_argument("--fragments", default=None,
+                        help="comma-separated fragment indices: build only these of the per-fragment sets")
     args = parser.parse_args()
     if args.reference is None and args.only != "lots":
         parser.error("--reference is required (unless --only lots)")
@@ -281,6 +283,9 @@ def main() -> None:
     jobs += [("dense", k, args.reference) for k in range(12)]
     jobs += [("lots", None, None)]
     jobs = [j for j in jobs if args.only in (None, j[0])]
+    if args.fragments is not None:
+        chosen = {int(k) for k in args.fragments.split(",")}
+        jobs = [j for j in jobs if j[0] not in ("fragment", "traffic", "dense") or j[1] in chosen]
     with Pool(args.jobs) as pool:
         for names in pool.imap_unordered(_job, jobs):
             print(" ".join(names), flush=True)
