@@ -74,6 +74,7 @@ def main() -> None:
         tasks, tag = hardest_tasks(args.tasks), ""
         what = "the 20 hardest moving-car tasks (lowest POLAMP-RRT success in the committed dynamic sweep)"
     planners = args.planners.split(",")
+    tag += "" if planners == ["rrt"] else "-" + "-".join(planners)  # its own files and section
     results = {}
     for lever in levers:
         queries = [{"planner": p, "scene": scene, "task": task, "seed": s, "map": scene.split("-")[0],
