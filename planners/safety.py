@@ -16,15 +16,10 @@ import math
 import numba
 import numpy as np
 
+from planners import controllers
 from polamp_env import core
 
 DEFAULT_HORIZON = 2.0  # s: at 4 m/s and 5 m/s^2 a stop takes 0.8 s; the rest watches the cars come
-
-
-@numba.njit(cache=True)
-def brake_acceleration(v: float, p) -> float:
-    """The acceleration that brings speed ``v`` to rest fastest, ending exactly at 0."""
-    return min(max(-v / p[core.DT], -p[core.A_MAX]), p[core.A_MAX])
 
 
 @numba.njit(cache=True)
@@ -40,12 +35,21 @@ def near_cars(state, npc_centers, now, n_npcs, reach, near) -> int:
 
 
 @numba.njit(cache=True)
-def stays_clear(state, a, omega, now, horizon, p, scene, npc_centers, near, m, work, new, wanted, car, other) -> bool:
-    """Whether one step under (a, omega) from ``state`` at step ``now``, then braking and standing,
-    keeps the robot off the boxes, the border and the ``m`` cars in ``near`` for ``horizon`` steps."""
+def workspace(n_npcs):
+    """The filter's scratch arrays, made once per batch: near-car indices, a state row, a step's
+    output and wanted (v, gamma), the two rectangles, a control pair and its (1,) halves."""
+    return (np.empty(max(n_npcs, 1), dtype=np.int64), np.empty((1, 5)), np.empty((1, 5)), np.empty((1, 2)),
+            np.empty(core.RECT), np.empty(core.RECT), np.empty(2), np.empty(1), np.empty(1))
+
+
+@numba.njit(cache=True)
+def stays_clear(state, a, omega, now, horizon, p, scene, npc_centers, m, ws) -> bool:
+    """Whether one step under (a, omega) from ``state`` at step ``now``, then braking and standing
+    (``controllers.brake``), keeps the robot off the boxes, the border and the ``m`` cars in
+    ``near`` for ``horizon`` steps."""
+    near, work, new, wanted, car, other, u, control_a, control_w = ws
     last = npc_centers.shape[0] - 1
     work[0, :] = state
-    control_a, control_w = np.empty(1), np.empty(1)
     for k in range(horizon):
         t = now + k + 1
         if t > last:  # beyond the cars' known future: nothing more to check
@@ -53,7 +57,8 @@ def stays_clear(state, a, omega, now, horizon, p, scene, npc_centers, near, m, w
         if k == 0:
             control_a[0], control_w[0] = a, omega
         else:
-            control_a[0], control_w[0] = brake_acceleration(work[0, 3], p), 0.0
+            controllers.brake(work[0], p, u)
+            control_a[0], control_w[0] = u[0], u[1]
         core.step_into(work, control_a, control_w, p, new, wanted)
         core.car_rect(new[0], p, car)
         if core.hits_static(car, scene, 0):
@@ -68,31 +73,30 @@ def stays_clear(state, a, omega, now, horizon, p, scene, npc_centers, near, m, w
 
 
 @numba.njit(cache=True)
-def filter_control(state, control, now, horizon, p, scene, npc_centers, n_npcs, near, work, new, wanted, car,
-                   other) -> bool:
+def filter_control(state, control, now, horizon, p, scene, npc_centers, n_npcs, ws) -> bool:
     """Replace ``control`` (a, omega) in place by the nearest safe action where it is unsafe;
-    whether it was replaced. ``horizon`` is in steps."""
+    whether it was replaced. ``horizon`` is in steps; ``ws``: ``workspace(n_npcs)``."""
     if n_npcs == 0 or horizon <= 0:
         return False
     speed = max(abs(p[core.V_MIN]), p[core.V_MAX])
     # a car farther than both can drive in the horizon, plus both bodies' radii, cannot be met
     reach = 2.0 * speed * horizon * p[core.DT] + 2.0 * math.hypot(p[core.HALF_LENGTH], p[core.HALF_WIDTH]) \
         + abs(p[core.CENTER_OFFSET])
-    m = near_cars(state, npc_centers, now, n_npcs, reach, near)
+    m = near_cars(state, npc_centers, now, n_npcs, reach, ws[0])
     if m == 0:
         return False
     a0, w0 = control[0], control[1]
-    if stays_clear(state, a0, w0, now, horizon, p, scene, npc_centers, near, m, work, new, wanted, car, other):
+    if stays_clear(state, a0, w0, now, horizon, p, scene, npc_centers, m, ws):
         return False
+    u = ws[6]
+    controllers.brake(state, p, u)
+    stop = u[0]
     a_max, w_max = p[core.A_MAX], p[core.OMEGA_MAX]
-    accelerations = (brake_acceleration(state[3], p), 0.0, a_max, -a_max)
-    turns = (w0, 0.0, w_max, -w_max)
-    best_a, best_w, best = brake_acceleration(state[3], p), w0, math.inf
-    for a in accelerations:
-        for w in turns:
+    best_a, best_w, best = stop, w0, math.inf
+    for a in (stop, 0.0, a_max, -a_max):
+        for w in (w0, 0.0, w_max, -w_max):
             gap = ((a - a0) / a_max) ** 2 + ((w - w0) / w_max) ** 2
-            if gap < best and stays_clear(state, a, w, now, horizon, p, scene, npc_centers, near, m, work, new,
-                                          wanted, car, other):
+            if gap < best and stays_clear(state, a, w, now, horizon, p, scene, npc_centers, m, ws):
                 best_a, best_w, best = a, w, gap
     control[0], control[1] = best_a, best_w
     return True
@@ -103,9 +107,3 @@ def horizon_steps(seconds: float, dt: float) -> int:
     if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds >= 0):
         raise ValueError(f"safety_horizon must be a number of seconds >= 0 (0: no filter), got {seconds!r}")
     return int(round(seconds / dt))
-
-
-def workspace(n_npcs: int) -> tuple[np.ndarray, ...]:
-    """The filter's scratch arrays: near-car indices, a state row, a step's output, the two rectangles."""
-    return (np.empty(max(n_npcs, 1), dtype=np.int64), np.empty((1, 5)), np.empty((1, 5)), np.empty((1, 2)),
-            np.empty(core.RECT), np.empty(core.RECT))

@@ -335,6 +335,11 @@ class Search(ABC):
             out += zip(nodes, [hold for hold, _ in pairs], self.stopped(segments) if brake else segments)
         return out
 
+    def braking_steps(self, speed: float) -> int:
+        """Steps the car needs to brake from ``speed`` to rest at a_max."""
+        limits = self.problem.limits
+        return math.ceil(abs(speed) / (limits.a_max * limits.dt) - 1e-9)
+
     def stopped(self, segments: list[Segment]) -> list[Segment]:
         """With node_speed, each segment that arrives (at most that fast) brakes on to v = 0 (the
         steer's hold, checked against the moving cars like a steer): every node is then a stop,
@@ -342,11 +347,10 @@ class Search(ABC):
         moving = [i for i, seg in enumerate(segments) if seg.reached and seg.end[3] != 0.0]
         if self.settings.node_speed is None or not moving:
             return segments
-        limits = self.problem.limits
         fastest = max(abs(segments[i].end[3]) for i in moving)
-        steps = max(math.ceil(fastest / (limits.a_max * limits.dt) - 1e-9), 1)  # braking at a_max
         holds = self.steer.hold(np.array([segments[i].end for i in moving]),
-                                np.array([segments[i].last_step for i in moving]), steps * limits.dt)
+                                np.array([segments[i].last_step for i in moving]),
+                                max(self.braking_steps(fastest), 1) * self.problem.dt)
         out = list(segments)
         for i, hold in zip(moving, holds):
             seg = segments[i]
@@ -383,12 +387,11 @@ class Search(ABC):
         standing there ``seconds`` stays clear of the cars (the steer's hold checks it): a node
         from which the car may go on once the traffic has passed, instead of nothing. A prefix
         backs off from a collision far enough to brake before it; one under a metre is dropped."""
-        limits, kept = self.problem.limits, []
+        kept = []
         for node, hold, segment in failed:
             n = len(segment.controls)
             if segment.outcome == "collision":
-                speed = abs(segment.states[max(n - 1, 0), 3])
-                n -= math.ceil(speed / (limits.a_max * limits.dt)) + 1
+                n -= self.braking_steps(segment.states[max(n - 1, 0), 3]) + 1
             elif segment.outcome != "timeout":
                 continue
             if n < 1 or np.hypot(*(segment.states[n, :2] - segment.states[0, :2])) < 1.0:
@@ -397,7 +400,7 @@ class Search(ABC):
         if not kept:
             return []
         ends = np.array([seg.states[n] for _, _, seg, n in kept])
-        braking = math.ceil(np.abs(ends[:, 3]).max() / (limits.a_max * limits.dt) - 1e-9) * limits.dt
+        braking = self.braking_steps(np.abs(ends[:, 3]).max()) * self.problem.dt
         holds = self.steer.hold(ends, np.array([seg.first_step + n for _, _, seg, n in kept], dtype=np.int64),
                                 braking + seconds)
         return [(node, hold, Segment(np.concatenate([seg.states[:n + 1], stand.states[1:]]),

@@ -145,8 +145,7 @@ def _rollout_batch(kind, params, starts, first_steps, targets, max_steps, n_inpu
     new, wanted = np.empty((1, 5)), np.empty((1, 2))
     control = np.zeros(2)
     last = np.zeros(spec.offsets.shape[0])
-    near, work, probe = np.empty(max(n_npcs, 1), dtype=np.int64), np.empty((1, 5)), np.empty((1, 5))
-    probe_wanted, probe_car, probe_other = np.empty((1, 2)), np.empty(core.RECT), np.empty(core.RECT)
+    ws = safety_filter.workspace(n_npcs)
     for i in range(starts.shape[0]):
         state = starts[i].copy()
         state[3] = min(max(state[3], p[core.V_MIN]), p[core.V_MAX])
@@ -167,8 +166,7 @@ def _rollout_batch(kind, params, starts, first_steps, targets, max_steps, n_inpu
                 _forward(obs, weights, biases, activations, action)
                 control[0], control[1] = action[0] * p[core.A_MAX], action[1] * p[core.OMEGA_MAX]
                 if safety > 0:  # the policy proposes; the cars' known futures may overrule it
-                    safety_filter.filter_control(state, control, now, safety, p, packed, npc_centers, n_npcs, near,
-                                                 work, probe, probe_wanted, probe_car, probe_other)
+                    safety_filter.filter_control(state, control, now, safety, p, packed, npc_centers, n_npcs, ws)
             else:
                 controllers.control(kind, params, state, targets[i], tolerance, now, packed, npc_centers, p, control)
             hit = core.drive(state, control[:1], control[1:], p, packed, 0, npc_centers[now + 1], n_npcs, new,

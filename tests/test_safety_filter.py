@@ -31,7 +31,7 @@ def parked_ahead(gap: float, steps: int = 40) -> np.ndarray:
 def run_filter(control, table, state=START, now=0):
     control = np.array(control, dtype=np.float64)
     changed = safety.filter_control(state, control, now, HORIZON, P, SCENE, table, table.shape[1],
-                                    *safety.workspace(table.shape[1]))
+                                    safety.workspace(table.shape[1]))
     return changed, control
 
 
