@@ -34,8 +34,8 @@ HIGHWAY_ONLY_KEYS = ("observation", "action", "simulation_frequency", "policy_fr
 
 
 class PolampObservation(ObservationType):
-    """The env's observation as a highway-env observation type: pymunk casts the beams (now, and
-    against the NPCs' known poses ahead), ``polamp_env.core`` assembles every feature."""
+    """The env's observation as a highway-env observation type: ``polamp_env.core`` casts the beams
+    (now, and against the NPCs' known poses ahead) and assembles every feature."""
 
     def space(self) -> gym.spaces.Box:
         return config_module.spaces(self.env.config)[0]
