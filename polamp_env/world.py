@@ -1,8 +1,8 @@
 """The pymunk world: static boxes and polygons, the map border, NPC cars and the robot.
 
 pymunk (Chipmunk2D) gives exact polygon collision (``shape_query``) through its spatial index;
-its exact ray casts (``World.lidar``) are the tests' reference for the core's lidar. No physics is integrated here: every body is
-kinematic or static and is placed at its pose each step, since the car follows eq. 1, not
+its exact ray casts (``World.lidar``) are the tests' reference for the core's lidar. No physics is
+integrated here: every body is kinematic or static and is placed at its pose each step, since the car follows eq. 1, not
 rigid-body dynamics.
 """
 
